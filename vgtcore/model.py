@@ -1,0 +1,462 @@
+"""The truss model: nodes, rods, supports, load cases and precision points, read from TOML or JSON.
+
+Ids are strings in files and integer indices inside. Degrees of freedom are numbered
+node-major: DOF ``k * dim + d`` is direction ``d`` (0=x, 1=y, 2=z) of node ``k``, so a
+vector of length ``N = dim * n_nodes`` reshapes to ``(n_nodes, dim)``.
+
+A file holds (TOML shown; JSON takes the same keys)::
+
+    name = "warren-8"
+    dim = 2
+    [defaults]            # E, A, density, stiffness for rods that give none
+    [nodes]               # id = [x, y(, z)]
+    [[rods]]              # id, nodes, E, A, kind, stiffness, component, density,
+                          # min_length, max_length
+    [supports]            # node = ["x", "y"]
+    [[loads]]             # name, forces = {node = [..]}, gravity = [..] (self-weight)
+    [[precision_points]]  # node, dofs, weight
+
+Every fault is reported as a :class:`~vgtcore.errors.ModelError` whose message is one line
+naming the file, the item and what is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ModelError
+
+DIRECTIONS = "xyz"
+ROD_KINDS = ("rod", "actuator", "spring")
+
+_TOP_KEYS = {"name", "dim", "description", "defaults", "nodes", "rods", "supports", "loads",
+             "precision_points"}
+_DEFAULT_KEYS = {"E", "A", "density", "stiffness"}
+_ROD_KEYS = {"id", "nodes", "E", "A", "kind", "stiffness", "component", "density",
+             "min_length", "max_length"}
+_LOAD_KEYS = {"name", "forces", "gravity"}
+_POINT_KEYS = {"node", "dofs", "weight"}
+
+
+@dataclass(frozen=True)
+class LoadCase:
+    """A named load case: nodal forces (n_nodes, dim) and an optional gravity vector."""
+
+    name: str
+    forces: np.ndarray
+    gravity: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class PrecisionPoint:
+    """A node whose displacement in some directions is to be corrected (eqs 28-29)."""
+
+    node: int
+    dofs: tuple[int, ...]
+    weight: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """A pin-jointed truss at one configuration (its node coordinates).
+
+    Arrays: ``coords`` (n_nodes, dim); per rod ``rod_nodes`` (b, 2), ``E``, ``A``,
+    ``stiffness`` (s_i of eq 38), ``density``, ``min_length``, ``max_length`` (NaN: no bound);
+    ``kind`` and ``component`` are tuples of strings (component ``None``: in no component).
+    ``fixed`` (n_nodes, dim) marks supported directions.
+    """
+
+    name: str
+    dim: int
+    node_ids: tuple[str, ...]
+    coords: np.ndarray
+    rod_ids: tuple[str, ...]
+    rod_nodes: np.ndarray
+    E: np.ndarray
+    A: np.ndarray
+    kind: tuple[str, ...]
+    stiffness: np.ndarray
+    component: tuple[str | None, ...]
+    density: np.ndarray
+    min_length: np.ndarray
+    max_length: np.ndarray
+    fixed: np.ndarray
+    loads: tuple[LoadCase, ...] = ()
+    precision_points: tuple[PrecisionPoint, ...] = ()
+    source: str = "<model>"
+    description: str = ""
+    _node_index: dict = field(init=False, repr=False)
+    _rod_index: dict = field(init=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "_node_index", {n: i for i, n in enumerate(self.node_ids)})
+        object.__setattr__(self, "_rod_index", {r: i for i, r in enumerate(self.rod_ids)})
+
+    # -- sizes -------------------------------------------------------------------------
+    @property
+    def n_nodes(self) -> int:
+        return len(self.node_ids)
+
+    @property
+    def n_rods(self) -> int:
+        return len(self.rod_ids)
+
+    @property
+    def n_dofs(self) -> int:
+        return self.dim * self.n_nodes
+
+    # -- look-ups ----------------------------------------------------------------------
+    def node_index(self, node_id: str) -> int:
+        try:
+            return self._node_index[node_id]
+        except KeyError:
+            raise ModelError(f"{self.source}: unknown node {node_id!r}") from None
+
+    def rod_index(self, rod_id: str) -> int:
+        try:
+            return self._rod_index[rod_id]
+        except KeyError:
+            raise ModelError(f"{self.source}: unknown rod {rod_id!r}") from None
+
+    def rod_indices(self, rod_ids) -> np.ndarray:
+        return np.array([self.rod_index(r) for r in rod_ids], dtype=np.intp)
+
+    def rods_of_kind(self, *kinds: str) -> np.ndarray:
+        return np.array([i for i, k in enumerate(self.kind) if k in kinds], dtype=np.intp)
+
+    def load_case(self, name: str) -> LoadCase:
+        for case in self.loads:
+            if case.name == name:
+                return case
+        known = ", ".join(c.name for c in self.loads) or "none"
+        raise ModelError(f"{self.source}: unknown load case {name!r} (known: {known})")
+
+    @property
+    def load_names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.loads)
+
+    @property
+    def components(self) -> dict[str, np.ndarray]:
+        """Component name -> indices of its rods, in order of first appearance."""
+        out: dict[str, list[int]] = {}
+        for i, c in enumerate(self.component):
+            if c is not None:
+                out.setdefault(c, []).append(i)
+        return {c: np.array(r, dtype=np.intp) for c, r in out.items()}
+
+    # -- derived geometry --------------------------------------------------------------
+    @property
+    def lengths(self) -> np.ndarray:
+        """Current rod lengths ``l_i`` at this configuration."""
+        r = self.coords[self.rod_nodes[:, 1]] - self.coords[self.rod_nodes[:, 0]]
+        return np.sqrt(np.einsum("ij,ij->i", r, r))
+
+    @property
+    def axial_stiffness(self) -> np.ndarray:
+        """``k_i = E_i A_i / l_i`` at this configuration (eq 31)."""
+        return self.E * self.A / self.lengths
+
+    @property
+    def free_dofs(self) -> np.ndarray:
+        """Indices of the unsupported DOFs, ascending."""
+        return np.flatnonzero(~self.fixed.ravel())
+
+    def dof(self, node: int, direction: int) -> int:
+        return node * self.dim + direction
+
+    def load_vector(self, name: str) -> np.ndarray:
+        """Full nodal force vector (length N) of a load case, self-weight included."""
+        case = self.load_case(name)
+        F = np.array(case.forces, dtype=float)
+        if case.gravity is not None:
+            mass = self.density * self.A * self.lengths  # kg per rod
+            half = 0.5 * mass[:, None] * case.gravity[None, :]
+            np.add.at(F, self.rod_nodes[:, 0], half)
+            np.add.at(F, self.rod_nodes[:, 1], half)
+        return F.ravel()
+
+    def precision_dofs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(DOF indices, weights ξ) of the precision points (the rows of R_c, eq 28)."""
+        dofs, weights = [], []
+        for p in self.precision_points:
+            for d in p.dofs:
+                dofs.append(self.dof(p.node, d))
+                weights.append(p.weight)
+        return np.array(dofs, dtype=np.intp), np.array(weights, dtype=float)
+
+    def with_coords(self, coords) -> "Model":
+        """The same truss at another configuration (node coordinates (n_nodes, dim))."""
+        coords = np.array(coords, dtype=float)
+        if coords.shape != self.coords.shape or not np.all(np.isfinite(coords)):
+            raise ModelError(f"{self.source}: coordinates must be finite, of shape "
+                             f"{self.coords.shape}, got {coords.shape}")
+        return replace(self, coords=coords)
+
+    def node_dict(self, values) -> dict[str, list[float]]:
+        """Per-node rows of an (n_nodes, dim) or length-N array, keyed by node id."""
+        values = np.asarray(values, dtype=float).reshape(self.n_nodes, self.dim)
+        return {n: values[i].tolist() for i, n in enumerate(self.node_ids)}
+
+
+# ---------------------------------------------------------------------------------------
+# reading and validating files
+# ---------------------------------------------------------------------------------------
+
+def load_model(path) -> Model:
+    """Read a model from a ``.toml`` or ``.json`` file and validate it."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ModelError(f"{path}: cannot read model file ({exc.strerror})") from None
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            data = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise ModelError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'TOML'}: "
+                         f"{exc}") from None
+    return model_from_dict(data, source=str(path))
+
+
+def model_from_dict(data: dict, source: str = "<model>") -> Model:
+    """Build a validated :class:`Model` from the parsed contents of a model file."""
+    v = _Validator(source)
+    if not isinstance(data, dict):
+        v.fail("the file must hold a table of keys")
+    v.keys(data, _TOP_KEYS, "top level")
+    dim = data.get("dim")
+    if isinstance(dim, bool) or dim not in (2, 3):
+        v.fail(f"dim must be 2 or 3, got {dim!r}")
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        v.fail("name must be a string")
+
+    defaults = v.table(data.get("defaults", {}), "defaults")
+    v.keys(defaults, _DEFAULT_KEYS, "defaults")
+
+    # nodes
+    nodes = v.table(data.get("nodes"), "nodes")
+    if not nodes:
+        v.fail("nodes: the model has no nodes")
+    node_ids = tuple(nodes)
+    coords = np.array([v.vector(nodes[n], dim, f"node {n!r}") for n in node_ids], dtype=float)
+    index = {n: i for i, n in enumerate(node_ids)}
+
+    # rods
+    rods = data.get("rods", [])
+    if not isinstance(rods, list) or not rods:
+        v.fail("rods: the model needs a list of rods")
+    rod_ids, ends, kinds, comps = [], [], [], []
+    cols = {k: [] for k in ("E", "A", "stiffness", "density", "min_length", "max_length")}
+    for k, rod in enumerate(rods):
+        where = f"rod #{k + 1}"
+        rod = v.table(rod, where)
+        rid = rod.get("id")
+        if not isinstance(rid, str) or not rid:
+            v.fail(f"{where}: id must be a non-empty string")
+        where = f"rod {rid!r}"
+        v.keys(rod, _ROD_KEYS, where)
+        if rid in rod_ids:
+            v.fail(f"{where}: duplicate rod id")
+        pair = rod.get("nodes")
+        if not isinstance(pair, list) or len(pair) != 2:
+            v.fail(f"{where}: nodes must be a list of two node ids")
+        for n in pair:
+            if n not in index:
+                v.fail(f"{where}: unknown node {n!r}")
+        if pair[0] == pair[1]:
+            v.fail(f"{where}: both ends are node {pair[0]!r}")
+        kind = rod.get("kind", "rod")
+        if kind not in ROD_KINDS:
+            v.fail(f"{where}: unknown kind {kind!r} (use one of {', '.join(ROD_KINDS)})")
+        comp = rod.get("component")
+        if comp is not None and not isinstance(comp, str):
+            v.fail(f"{where}: component must be a string")
+        for key, default, positive in (("E", None, True), ("A", None, True),
+                                       ("stiffness", 1.0, True), ("density", 0.0, False),
+                                       ("min_length", math.nan, True),
+                                       ("max_length", math.nan, True)):
+            fallback = defaults.get(key, default) if key in _DEFAULT_KEYS else default
+            value = rod.get(key, fallback)
+            if value is None:
+                v.fail(f"{where}: {key} is missing and [defaults] gives none")
+            value = v.number(value, f"{where}: {key}", positive=positive,
+                             allow_nan=key.endswith("_length") and key not in rod)
+            cols[key].append(value)
+        rod_ids.append(rid)
+        ends.append((index[pair[0]], index[pair[1]]))
+        kinds.append(kind)
+        comps.append(comp)
+    rod_nodes = np.array(ends, dtype=np.intp)
+    lengths = np.linalg.norm(coords[rod_nodes[:, 1]] - coords[rod_nodes[:, 0]], axis=1)
+    scale = max(float(np.ptp(coords, axis=0).max()), 1.0)
+    for rid, length in zip(rod_ids, lengths):
+        if not length > 1e-12 * scale:
+            v.fail(f"rod {rid!r}: zero length (its two nodes coincide)")
+    lo, hi = np.array(cols["min_length"]), np.array(cols["max_length"])
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        v.fail(f"rod {rod_ids[bad[0]]!r}: min_length is larger than max_length")
+
+    # supports
+    fixed = np.zeros((len(node_ids), dim), dtype=bool)
+    supports = v.table(data.get("supports", {}), "supports")
+    for n, dirs in supports.items():
+        if n not in index:
+            v.fail(f"supports: unknown node {n!r}")
+        for d in v.directions(dirs, dim, f"supports of node {n!r}"):
+            fixed[index[n], d] = True
+
+    # load cases
+    loads_in = data.get("loads", [])
+    if not isinstance(loads_in, list):
+        v.fail("loads: must be a list of load cases")
+    loads = []
+    for k, case in enumerate(loads_in):
+        case = v.table(case, f"load case #{k + 1}")
+        lname = case.get("name")
+        if not isinstance(lname, str) or not lname:
+            v.fail(f"load case #{k + 1}: name must be a non-empty string")
+        where = f"load case {lname!r}"
+        v.keys(case, _LOAD_KEYS, where)
+        if any(c.name == lname for c in loads):
+            v.fail(f"{where}: duplicate load case name")
+        F = np.zeros((len(node_ids), dim))
+        forces = v.table(case.get("forces", {}), f"{where}: forces")
+        for n, vec in forces.items():
+            if n not in index:
+                v.fail(f"{where}: unknown node {n!r}")
+            F[index[n]] += v.vector(vec, dim, f"{where}: force at node {n!r}")
+        gravity = case.get("gravity")
+        if gravity is not None:
+            gravity = np.array(v.vector(gravity, dim, f"{where}: gravity"), dtype=float)
+            if not np.any(np.array(cols["density"]) > 0):
+                v.fail(f"{where}: gravity needs a positive density on the rods")
+        elif not forces:
+            v.fail(f"{where}: give forces, gravity or both")
+        loads.append(LoadCase(lname, F, gravity))
+
+    # precision points
+    points_in = data.get("precision_points", [])
+    if not isinstance(points_in, list):
+        v.fail("precision_points: must be a list")
+    points = []
+    for k, p in enumerate(points_in):
+        where = f"precision point #{k + 1}"
+        p = v.table(p, where)
+        v.keys(p, _POINT_KEYS, where)
+        n = p.get("node")
+        if n not in index:
+            v.fail(f"{where}: unknown node {n!r}")
+        dofs = tuple(v.directions(p.get("dofs", list(DIRECTIONS[:dim])), dim, where))
+        weight = v.number(p.get("weight", 1.0), f"{where}: weight", positive=True)
+        points.append(PrecisionPoint(index[n], dofs, weight))
+
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        v.fail("description must be a string")
+    return Model(
+        name=name, dim=dim, node_ids=node_ids, coords=coords, rod_ids=tuple(rod_ids),
+        rod_nodes=rod_nodes, E=np.array(cols["E"]), A=np.array(cols["A"]),
+        kind=tuple(kinds), stiffness=np.array(cols["stiffness"]), component=tuple(comps),
+        density=np.array(cols["density"]), min_length=lo, max_length=hi, fixed=fixed,
+        loads=tuple(loads), precision_points=tuple(points), source=source,
+        description=description,
+    )
+
+
+def model_to_dict(model: Model) -> dict:
+    """The file form of a model (inverse of :func:`model_from_dict`), for writing."""
+    nan_free = lambda x: None if math.isnan(x) else float(x)  # noqa: E731
+    rods = []
+    for i, rid in enumerate(model.rod_ids):
+        rod = {"id": rid, "nodes": [model.node_ids[j] for j in model.rod_nodes[i]],
+               "E": float(model.E[i]), "A": float(model.A[i]), "kind": model.kind[i],
+               "stiffness": float(model.stiffness[i])}
+        if model.component[i] is not None:
+            rod["component"] = model.component[i]
+        if model.density[i] > 0:
+            rod["density"] = float(model.density[i])
+        for key in ("min_length", "max_length"):
+            value = nan_free(getattr(model, key)[i])
+            if value is not None:
+                rod[key] = value
+        rods.append(rod)
+    supports = {n: [DIRECTIONS[d] for d in np.flatnonzero(model.fixed[i])]
+                for i, n in enumerate(model.node_ids) if model.fixed[i].any()}
+    loads = []
+    for case in model.loads:
+        entry = {"name": case.name,
+                 "forces": {model.node_ids[i]: case.forces[i].tolist()
+                            for i in np.flatnonzero(np.any(case.forces != 0, axis=1))}}
+        if case.gravity is not None:
+            entry["gravity"] = case.gravity.tolist()
+        loads.append(entry)
+    points = [{"node": model.node_ids[p.node], "dofs": [DIRECTIONS[d] for d in p.dofs],
+               "weight": p.weight} for p in model.precision_points]
+    out = {"name": model.name, "dim": model.dim}
+    if model.description:
+        out["description"] = model.description
+    out.update(nodes=model.node_dict(model.coords), rods=rods, supports=supports,
+               loads=loads, precision_points=points)
+    return out
+
+
+class _Validator:
+    """Checks pieces of a parsed file and raises one-line ModelErrors naming the source."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, message: str):
+        raise ModelError(f"{self.source}: {message}")
+
+    def keys(self, table: dict, allowed: set, where: str):
+        unknown = sorted(set(table) - allowed)
+        if unknown:
+            self.fail(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
+
+    def table(self, value, where: str) -> dict:
+        if value is None:
+            self.fail(f"{where}: missing")
+        if not isinstance(value, dict):
+            self.fail(f"{where}: must be a table of keys")
+        return value
+
+    def number(self, value, where: str, positive: bool = False, allow_nan: bool = False) -> float:
+        if allow_nan and isinstance(value, float) and math.isnan(value):
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(f"{where} must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            self.fail(f"{where} must be finite, got {value!r}")
+        if positive and not value > 0:
+            self.fail(f"{where} must be positive, got {value!r}")
+        return value
+
+    def vector(self, value, dim: int, where: str) -> list[float]:
+        if not isinstance(value, list) or len(value) != dim:
+            got = len(value) if isinstance(value, list) else type(value).__name__
+            self.fail(f"{where}: needs {dim} numbers (dim = {dim}), got {got}")
+        return [self.number(x, f"{where}: component {k + 1}") for k, x in enumerate(value)]
+
+    def directions(self, letters, dim: int, where: str) -> list[int]:
+        if isinstance(letters, str) or not isinstance(letters, list) or not letters:
+            self.fail(f"{where}: give a list of direction letters such as [\"x\", \"y\"]")
+        out = []
+        for d in letters:
+            if not isinstance(d, str) or d not in DIRECTIONS[:dim]:
+                self.fail(f"{where}: unknown dof letter {d!r} (use {', '.join(DIRECTIONS[:dim])})")
+            if DIRECTIONS.index(d) in out:
+                self.fail(f"{where}: dof letter {d!r} given twice")
+            out.append(DIRECTIONS.index(d))
+        return out
