@@ -8,9 +8,11 @@ from .errors import (ConvergenceError, KinematicsError, ModelError, SingularStru
                      VGTError)
 from .model import LoadCase, Model, PrecisionPoint, load_model, model_from_dict, model_to_dict
 from .statics import Statics
+from .correction import CorrectionResult, correct
+from .influence import Influence, QuadraticForm
 
 __all__ = [
     "VGTError", "ModelError", "SingularStructureError", "ConvergenceError", "KinematicsError",
     "Model", "LoadCase", "PrecisionPoint", "load_model", "model_from_dict", "model_to_dict",
-    "Statics",
+    "Statics", "correct", "CorrectionResult", "Influence", "QuadraticForm",
 ]

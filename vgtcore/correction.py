@@ -1,0 +1,174 @@
+"""Correction of static deformations by active links: the direct formulas (eqs 19-30).
+
+These functions assemble the correction problem as the paper writes it — the influence
+matrix ``U`` column by column (eq 20), ``A = Uᵀ K U`` and ``b = −Uᵀ K δ`` (eq 26), the forces
+``f`` of eq 25, the residual ``v`` of eq 22 and ``β = v / V`` (eq 27) — and are the reference
+the fast influence form (:mod:`vgtcore.influence`) is tested against.
+
+Sign conventions: the unit force pair of active link j is ``v_j = h_j`` (it pushes the two
+ends apart), so a positive force extends the link. A free length change ``e_j`` of a link of
+stiffness ``k_j = E_j A_j / L_j`` is the same as the pair ``f_j = k_j e_j``: results report both
+the force (N) and the stroke ``e_j = f_j / k_j`` (m).
+
+Dependent links (a singular ``A``) get the minimum-norm least-squares forces, which reach the
+same minimum; so do fewer precision-point DOFs than links (eqs 28-30). When the load leaves
+nothing to correct (``V = 0``), ``β`` is reported as 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as la
+
+from .components import build_components, local_rod_vectors
+from .errors import ModelError
+
+OBJECTIVES = ("energy", "points", "component")
+
+
+@dataclass(frozen=True)
+class ComponentCorrection:
+    """The correction of one component by the links that lie in it (eqs 21-27)."""
+
+    links: tuple[str, ...]
+    forces: np.ndarray
+    energy_before: float
+    energy_after: float
+    beta: float
+
+
+@dataclass(frozen=True)
+class CorrectionResult:
+    """Outcome of one correction: forces, strokes, energies, β and displacements.
+
+    ``energy_before``/``energy_after`` are V and v of eq 22 (energy objective), V_m and v_m of
+    eqs 29-30 (points objective) or Σ_e V^e and Σ_e v^e (component objective).
+    ``displacements`` is δ (length N), ``corrected`` δ* = δ + U f (eq 21).
+    """
+
+    objective: str
+    links: tuple[str, ...]
+    forces: np.ndarray
+    strokes: np.ndarray
+    energy_before: float
+    energy_after: float
+    beta: float
+    displacements: np.ndarray
+    corrected: np.ndarray
+    components: dict[str, ComponentCorrection] = field(default_factory=dict)
+
+
+def correct(statics, case: str, links, objective: str = "energy") -> CorrectionResult:
+    """Correct load case ``case`` with active links ``links`` (rod ids) by ``objective``.
+
+    ``statics`` is a :class:`vgtcore.statics.Statics` of the model at configuration m.
+    """
+    model = statics.model
+    if objective not in OBJECTIVES:
+        raise ModelError(f"unknown objective {objective!r} (use {', '.join(OBJECTIVES)})")
+    links = tuple(links)
+    if not links:
+        raise ModelError(f"{model.source}: give at least one active link")
+    if len(set(links)) != len(links):
+        raise ModelError(f"{model.source}: an active link is named twice in {', '.join(links)}")
+    S = model.rod_indices(links)
+    delta = statics.displacements(case)
+    if objective == "energy":
+        return _energy(statics, delta, S, links)
+    if objective == "points":
+        dofs, weights = model.precision_dofs()
+        if dofs.size == 0:
+            raise ModelError(f"{model.source}: the points objective needs precision points")
+        return _points(statics, delta, S, links, dofs, weights)
+    return _components(statics, delta, S, links)
+
+
+def influence_matrix(statics, S: np.ndarray) -> np.ndarray:
+    """``U`` (N, u): column j is the displacement under the unit pair of link S[j] (eqs 19-20)."""
+    return statics.solve(statics.H[:, S].toarray())
+
+
+def least_squares_forces(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Minimum-norm solution of ``A f = b`` for a symmetric PSD ``A`` (eq 25), never NaN."""
+    f, *_ = la.lstsq(A, b, cond=1e-12, lapack_driver="gelsd")
+    return f
+
+
+def _ratio(after: float, before: float) -> float:
+    return after / before if before > 0 else 0.0
+
+
+def _finish(objective, statics, S, links, f, before, after, delta, U, **extra):
+    k = statics.k[S]
+    return CorrectionResult(objective=objective, links=links, forces=f, strokes=f / k,
+                            energy_before=before, energy_after=after,
+                            beta=_ratio(after, before), displacements=delta,
+                            corrected=delta + U @ f, **extra)
+
+
+def _energy(statics, delta, S, links):
+    """Whole-structure energy objective: eqs 22-27 with K as the weighting matrix."""
+    U = influence_matrix(statics, S)
+    K = statics.K
+    A = U.T @ (K @ U)
+    b = -U.T @ (K @ delta)
+    f = least_squares_forces(A, b)
+    corrected = delta + U @ f
+    return _finish("energy", statics, S, links, f, statics.energy(delta),
+                   statics.energy(corrected), delta, U)
+
+
+def _points(statics, delta, S, links, dofs, weights):
+    """Precision-point objective (eqs 28-30): ``v_m = ½ δ*_cᵀ ξ δ*_c``.
+
+    Eq 30 drops the ½; it cancels in β_m = v_m / V_m. With fewer DOFs than links the forces
+    are the minimum-norm ones.
+    """
+    U = influence_matrix(statics, S)
+    root = np.sqrt(weights)
+    f, *_ = la.lstsq(root[:, None] * U[dofs], -root * delta[dofs], cond=1e-12,
+                     lapack_driver="gelsd")
+    corrected = delta + U @ f
+    before = 0.5 * float(np.sum(weights * delta[dofs] ** 2))
+    after = 0.5 * float(np.sum(weights * corrected[dofs] ** 2))
+    return _finish("points", statics, S, links, f, before, after, delta, U)
+
+
+def _components(statics, delta, S, links):
+    """Component-wise correction (eqs 2-27): each component by the links that lie in it.
+
+    For component e, ``δ^e`` in local axes is split into rigid and deformable parts (eq 17);
+    ``U^e = k^e⁺ v^e`` (eq 20) is solved in the deformable subspace; ``A^e``, ``b^e`` (eq 26),
+    ``f^e`` (eq 25) and ``v^e`` (eq 22) follow, and β = Σ v^e / Σ V^e. Links in no component
+    (actuators used as links) correct nothing here and get zero force.
+    """
+    model = statics.model
+    f = np.zeros(len(S))
+    before = after = 0.0
+    parts = {}
+    for name, comp in build_components(model).items():
+        d_local = comp.to_local(delta)
+        _, d_def = comp.split(d_local)
+        V_e = comp.energy(d_def)
+        mine = np.flatnonzero(np.isin(S, comp.rods))
+        if mine.size:
+            v_e = local_rod_vectors(comp, model, S[mine])
+            U_e = comp.pinv_apply(v_e)
+            A_e = U_e.T @ comp.k @ U_e
+            b_e = -U_e.T @ (comp.k @ d_def)
+            f_e = least_squares_forces(A_e, b_e)
+            v_after = comp.energy(d_def + U_e @ f_e)
+            f[mine] = f_e
+        else:
+            f_e, v_after = np.zeros(0), V_e
+        parts[name] = ComponentCorrection(tuple(links[j] for j in mine), f_e, V_e, v_after,
+                                          _ratio(v_after, V_e))
+        before += V_e
+        after += v_after
+    if not parts:
+        raise ModelError(f"{model.source}: the component objective needs rods with a component")
+    U = influence_matrix(statics, S)  # δ* = what the assembled structure does under f
+    return _finish("component", statics, S, links, f, before, after, delta, U,
+                   components=parts)
