@@ -6,13 +6,14 @@ kinematics (eqs 31-37) and the position problems (eqs 38-79). No knowledge of pl
 
 from .errors import (ConvergenceError, KinematicsError, ModelError, SingularStructureError,
                      VGTError)
-from .model import LoadCase, Model, PrecisionPoint, load_model, model_from_dict, model_to_dict
+from .model import (LoadCase, Model, PrecisionPoint, load_model, model_from_arrays,
+                    model_from_dict, model_to_dict)
 from .statics import Statics
 from .correction import CorrectionResult, correct
 from .influence import Influence, QuadraticForm
 
 __all__ = [
     "VGTError", "ModelError", "SingularStructureError", "ConvergenceError", "KinematicsError",
-    "Model", "LoadCase", "PrecisionPoint", "load_model", "model_from_dict", "model_to_dict",
+    "Model", "LoadCase", "PrecisionPoint", "load_model", "model_from_arrays", "model_from_dict", "model_to_dict",
     "Statics", "correct", "CorrectionResult", "Influence", "QuadraticForm",
 ]

@@ -215,15 +215,31 @@ def load_model(path) -> Model:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ModelError(f"{path}: cannot read model file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ModelError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         if path.suffix.lower() == ".json":
-            data = json.loads(text)
+            data = json.loads(text, object_pairs_hook=_unique_keys)
         else:
             data = tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError, _DuplicateKey) as exc:
         raise ModelError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'TOML'}: "
                          f"{exc}") from None
     return model_from_dict(data, source=str(path))
+
+
+class _DuplicateKey(ValueError):
+    """A JSON object repeats a key (TOML refuses this itself; json keeps the last silently)."""
+
+
+def _unique_keys(pairs: list) -> dict:
+    """``object_pairs_hook`` for :func:`json.loads` that refuses repeated keys."""
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(f"duplicate key {key!r}")
+        out[key] = value
+    return out
 
 
 def model_from_dict(data: dict, source: str = "<model>") -> Model:
@@ -233,7 +249,7 @@ def model_from_dict(data: dict, source: str = "<model>") -> Model:
         v.fail("the file must hold a table of keys")
     v.keys(data, _TOP_KEYS, "top level")
     dim = data.get("dim")
-    if isinstance(dim, bool) or dim not in (2, 3):
+    if not isinstance(dim, int) or isinstance(dim, bool) or dim not in (2, 3):
         v.fail(f"dim must be 2 or 3, got {dim!r}")
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
@@ -270,7 +286,7 @@ def model_from_dict(data: dict, source: str = "<model>") -> Model:
         if not isinstance(pair, list) or len(pair) != 2:
             v.fail(f"{where}: nodes must be a list of two node ids")
         for n in pair:
-            if n not in index:
+            if not isinstance(n, str) or n not in index:
                 v.fail(f"{where}: unknown node {n!r}")
         if pair[0] == pair[1]:
             v.fail(f"{where}: both ends are node {pair[0]!r}")
@@ -289,6 +305,7 @@ def model_from_dict(data: dict, source: str = "<model>") -> Model:
             if value is None:
                 v.fail(f"{where}: {key} is missing and [defaults] gives none")
             value = v.number(value, f"{where}: {key}", positive=positive,
+                             nonnegative=key == "density",
                              allow_nan=key.endswith("_length") and key not in rod)
             cols[key].append(value)
         rod_ids.append(rid)
@@ -340,8 +357,8 @@ def model_from_dict(data: dict, source: str = "<model>") -> Model:
             gravity = np.array(v.vector(gravity, dim, f"{where}: gravity"), dtype=float)
             if not np.any(np.array(cols["density"]) > 0):
                 v.fail(f"{where}: gravity needs a positive density on the rods")
-        elif not forces:
-            v.fail(f"{where}: give forces, gravity or both")
+        elif not np.any(F):
+            v.fail(f"{where}: applies no load (give nonzero forces, gravity or both)")
         loads.append(LoadCase(lname, F, gravity))
 
     # precision points
@@ -354,7 +371,7 @@ def model_from_dict(data: dict, source: str = "<model>") -> Model:
         p = v.table(p, where)
         v.keys(p, _POINT_KEYS, where)
         n = p.get("node")
-        if n not in index:
+        if not isinstance(n, str) or n not in index:
             v.fail(f"{where}: unknown node {n!r}")
         dofs = tuple(v.directions(p.get("dofs", list(DIRECTIONS[:dim])), dim, where))
         weight = v.number(p.get("weight", 1.0), f"{where}: weight", positive=True)
@@ -431,16 +448,22 @@ class _Validator:
             self.fail(f"{where}: must be a table of keys")
         return value
 
-    def number(self, value, where: str, positive: bool = False, allow_nan: bool = False) -> float:
+    def number(self, value, where: str, positive: bool = False, allow_nan: bool = False,
+               nonnegative: bool = False) -> float:
         if allow_nan and isinstance(value, float) and math.isnan(value):
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(f"{where} must be a number, got {value!r}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # a JSON integer beyond the float range
+            self.fail(f"{where} must be finite, got an integer too large for a float")
         if not math.isfinite(value):
             self.fail(f"{where} must be finite, got {value!r}")
         if positive and not value > 0:
             self.fail(f"{where} must be positive, got {value!r}")
+        if nonnegative and value < 0:
+            self.fail(f"{where} must not be negative, got {value!r}")
         return value
 
     def vector(self, value, dim: int, where: str) -> list[float]:
@@ -454,9 +477,62 @@ class _Validator:
             self.fail(f"{where}: give a list of direction letters such as [\"x\", \"y\"]")
         out = []
         for d in letters:
-            if not isinstance(d, str) or d not in DIRECTIONS[:dim]:
+            if not isinstance(d, str) or len(d) != 1 or d not in DIRECTIONS[:dim]:
                 self.fail(f"{where}: unknown dof letter {d!r} (use {', '.join(DIRECTIONS[:dim])})")
             if DIRECTIONS.index(d) in out:
                 self.fail(f"{where}: dof letter {d!r} given twice")
             out.append(DIRECTIONS.index(d))
         return out
+
+
+def model_from_arrays(coords, rod_nodes, E, A, *, fixed=None, loads=None, kind=None,
+                      component=None, stiffness=1.0, density=0.0, node_ids=None, rod_ids=None,
+                      name="generated", source=None) -> Model:
+    """Build a validated :class:`Model` straight from arrays (generated models, no file).
+
+    ``coords`` (n, dim); ``rod_nodes`` (b, 2) node indices; ``E``, ``A``, ``stiffness``,
+    ``density`` scalars or (b,); ``fixed`` (n, dim) bool; ``loads`` ``{name: forces (n, dim)}``;
+    ``kind``/``component`` sequences of length b. Validation is vectorized over all rods.
+    """
+    source = source or name
+    v = _Validator(source)
+    coords = np.array(coords, dtype=float)
+    if coords.ndim != 2 or coords.shape[1] not in (2, 3):
+        v.fail(f"coordinates must be an (n, 2) or (n, 3) array, got shape {coords.shape}")
+    if not np.all(np.isfinite(coords)):
+        v.fail(f"node #{int(np.flatnonzero(~np.isfinite(coords).all(1))[0])}: coordinates not finite")
+    n, dim = coords.shape
+    rod_nodes = np.array(rod_nodes, dtype=np.intp).reshape(-1, 2)
+    b = len(rod_nodes)
+    if b == 0 or rod_nodes.min() < 0 or rod_nodes.max() >= n:
+        v.fail("rods: end node indices must lie in 0..n_nodes-1")
+    node_ids = tuple(node_ids) if node_ids is not None else tuple(f"n{i}" for i in range(n))
+    rod_ids = tuple(rod_ids) if rod_ids is not None else tuple(f"r{i}" for i in range(b))
+    if len(set(rod_ids)) != b or len(set(node_ids)) != n:
+        v.fail("duplicate node or rod ids")
+    lengths = np.linalg.norm(coords[rod_nodes[:, 1]] - coords[rod_nodes[:, 0]], axis=1)
+    scale = max(float(np.ptp(coords, axis=0).max()), 1.0)
+    if np.any(lengths <= 1e-12 * scale):
+        v.fail(f"rod {rod_ids[int(np.argmax(lengths <= 1e-12 * scale))]!r}: zero length")
+    per_rod = {}
+    for key, value in (("E", E), ("A", A), ("stiffness", stiffness), ("density", density)):
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (b,)).copy()
+        bad = ~(arr >= 0) if key == "density" else ~(arr > 0)
+        if bad.any():
+            rule = "must not be negative" if key == "density" else "must be positive"
+            v.fail(f"rod {rod_ids[int(np.argmax(bad))]!r}: {key} {rule}")
+        per_rod[key] = arr
+    kind = tuple(kind) if kind is not None else ("rod",) * b
+    bad = [k for k in kind if k not in ROD_KINDS]
+    if bad:
+        v.fail(f"unknown kind {bad[0]!r} (use one of {', '.join(ROD_KINDS)})")
+    component = tuple(component) if component is not None else (None,) * b
+    fixed = np.zeros((n, dim), dtype=bool) if fixed is None else np.array(fixed, dtype=bool)
+    cases = tuple(LoadCase(lname, np.array(F, dtype=float).reshape(n, dim))
+                  for lname, F in (loads or {}).items())
+    nan = np.full(b, np.nan)
+    return Model(name=name, dim=dim, node_ids=node_ids, coords=coords, rod_ids=rod_ids,
+                 rod_nodes=rod_nodes, E=per_rod["E"], A=per_rod["A"], kind=kind,
+                 stiffness=per_rod["stiffness"], component=component,
+                 density=per_rod["density"], min_length=nan, max_length=nan.copy(),
+                 fixed=fixed, loads=cases, source=source)

@@ -16,7 +16,7 @@ import scipy.sparse.linalg as spla
 from .errors import SingularStructureError
 from .geometry import expanded_rod_vectors, stiffness_matrix
 
-#: a pivot below this fraction of the largest diagonal entry of K means a mechanism
+#: a pivot below this fraction of its own DOF's diagonal entry of K means a mechanism
 SINGULAR_PIVOT = 1e-10
 #: largest number of free DOFs whose free modes are found by a dense eigen-analysis
 DENSE_MODE_LIMIT = 4000
@@ -78,20 +78,25 @@ class Statics:
 
 
 def _factorize(K_ff: sp.csc_matrix, model, free: np.ndarray):
-    """Sparse LU of the SPD matrix K_ff, refusing a singular one (a mechanism)."""
+    """Sparse LU of the SPD matrix K_ff, refusing a singular one (a mechanism).
+
+    Each pivot (the Schur complement of its DOF, 0 < pivot <= K_kk for an SPD matrix) is
+    compared with that DOF's own diagonal entry, so the test does not change when rods of
+    very different stiffness meet (it is invariant under diagonal scaling, like
+    :func:`free_modes`).
+    """
     if K_ff.shape[0] == 0:
         raise SingularStructureError(f"{model.source}: every DOF is supported; nothing to solve")
     diag = K_ff.diagonal()
-    scale = float(np.max(np.abs(diag))) if diag.size else 0.0
-    if not scale > 0:
+    if not np.all(diag > 0):
         _raise_mechanism(K_ff, model, free)
     try:
         lu = spla.splu(K_ff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
     except RuntimeError:
         _raise_mechanism(K_ff, model, free)
-    pivots = np.abs(lu.U.diagonal())
-    if pivots.min() < SINGULAR_PIVOT * scale:
+    pivots = np.abs(lu.U.diagonal())[lu.perm_c]   # pivot of each free DOF, in K_ff's order
+    if np.any(pivots < SINGULAR_PIVOT * diag):
         _raise_mechanism(K_ff, model, free)
     return lu
 
