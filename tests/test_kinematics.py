@@ -1,0 +1,152 @@
+"""Mobility, velocities and accelerations (eqs 31-37) against finite differences of the direct
+position solution, in 2D and 3D. The small models built here are shared with test_position."""
+
+import numpy as np
+import pytest
+
+from vgtcore import KinematicsError, load_model, model_from_dict, model_to_dict
+from vgtcore.kinematics import accelerations, mobility, solve_kinematics, velocities
+from vgtcore.position import solve_direct
+
+STEEL = {"E": 2.1e11, "A": 1e-4}
+MODELS = __file__.rsplit("/tests/", 1)[0] + "/studies/models"
+
+
+def circle_intersection(p, r1, q, r2, side):
+    """Closed form: the point at distance r1 from p and r2 from q, left (+1) / right (-1) of p→q."""
+    p, q = np.asarray(p, float), np.asarray(q, float)
+    d = np.linalg.norm(q - p)
+    a = (r1 ** 2 - r2 ** 2 + d ** 2) / (2 * d)
+    e = (q - p) / d
+    return p + a * e + side * np.sqrt(r1 ** 2 - a ** 2) * np.array([-e[1], e[0]])
+
+
+def side_of(p, q, x):
+    """+1 when x is left of the line p→q, -1 when right."""
+    u, v = np.subtract(q, p), np.subtract(x, p)
+    return float(np.sign(u[0] * v[1] - u[1] * v[0]))
+
+
+FOURBAR = {"A": (0.0, 0.0), "D": (4.0, 0.0), "E": (-1.0, 2.5), "a": 1.5, "b": 3.5, "c": 2.5,
+           "theta": np.radians(60.0)}
+
+
+def fourbar(extra_rods=()):
+    """Four-bar A-B-C-D (crank a, coupler b, rocker c) whose crank is driven by an actuator E-B."""
+    f = FOURBAR
+    B = np.add(f["A"], f["a"] * np.array([np.cos(f["theta"]), np.sin(f["theta"])]))
+    C = circle_intersection(B, f["b"], f["D"], f["c"], +1)
+    return model_from_dict({
+        "name": "fourbar", "dim": 2, "defaults": STEEL,
+        "nodes": {"A": list(f["A"]), "D": list(f["D"]), "E": list(f["E"]), "B": B.tolist(),
+                  "C": C.tolist()},
+        "rods": [{"id": "AB", "nodes": ["A", "B"]}, {"id": "BC", "nodes": ["B", "C"]},
+                 {"id": "CD", "nodes": ["C", "D"]},
+                 {"id": "act", "nodes": ["E", "B"], "kind": "actuator"}, *extra_rods],
+        "supports": {n: ["x", "y"] for n in ("A", "D", "E")}}, source="fourbar")
+
+
+def platform(drop_actuator=False):
+    """3D 3-3 parallel platform (octahedron): legs t_i-g_i are actuators, t_i-g_(i+1) rods."""
+    ang = 2 * np.pi * np.arange(3) / 3
+    nodes = {f"g{i}": [np.cos(a), np.sin(a), 0.0] for i, a in enumerate(ang)}
+    nodes.update({f"t{i}": [0.6 * np.cos(a + 0.5), 0.6 * np.sin(a + 0.5), 1.0]
+                  for i, a in enumerate(ang)})
+    rods = [{"id": f"top{i}", "nodes": [f"t{i}", f"t{(i + 1) % 3}"]} for i in range(3)]
+    rods += [{"id": f"leg{i}", "nodes": [f"t{i}", f"g{(i + 1) % 3}"]} for i in range(3)]
+    rods += [{"id": f"a{i}", "nodes": [f"t{i}", f"g{i}"], "kind": "actuator"}
+             for i in range(3) if not (drop_actuator and i == 2)]
+    return model_from_dict({"name": "platform", "dim": 3, "defaults": STEEL, "nodes": nodes,
+                            "rods": rods,
+                            "supports": {f"g{i}": ["x", "y", "z"] for i in range(3)}},
+                           source="platform")
+
+
+def fd_motion(model, rates, accels, h=1e-3):
+    """Central differences of direct solutions along l(t) = l0 + l̇ t + ½ l̈ t², with one
+    Richardson extrapolation (steps h and h/2) so that truncation is O(h⁴)."""
+    L0 = {r: model.lengths[model.rod_index(r)] for r in rates}
+
+    def x(t):
+        return solve_direct(model, {r: L0[r] + rates[r] * t + 0.5 * accels.get(r, 0.0) * t ** 2
+                                    for r in rates}, tol=1e-14).x
+
+    x0 = x(0.0)
+    xs = {k: (x(-k), x(k)) for k in (h, h / 2)}
+    v = {k: (xs[k][1] - xs[k][0]) / (2 * k) for k in xs}
+    a = {k: (xs[k][1] - 2 * x0 + xs[k][0]) / k ** 2 for k in xs}
+    return (4 * v[h / 2] - v[h]) / 3, (4 * a[h / 2] - a[h]) / 3
+
+
+def rel_err(a, b):
+    return np.linalg.norm(a - b) / np.linalg.norm(b)
+
+
+@pytest.mark.parametrize("build, rates, accels", [
+    (fourbar, {"act": 0.3}, {"act": -0.7}),
+    (lambda: load_model(f"{MODELS}/fig7.toml"), {"a1": 0.2, "a2": -0.1, "a3": 0.15},
+     {"a1": 0.5, "a3": -0.4}),
+    (platform, {"a0": 0.1, "a1": -0.2, "a2": 0.05}, {"a0": 0.3, "a2": 0.2}),
+])
+def test_velocities_and_accelerations_match_finite_differences(build, rates, accels):
+    model = build()
+    res = solve_kinematics(model, rates, accels)
+    v_fd, a_fd = fd_motion(model, rates, accels)
+    assert rel_err(res.velocities, v_fd) < 1e-6
+    assert rel_err(res.accelerations, a_fd) < 1e-6
+    # the same from the two single-purpose functions, and eq 35 holds rod by rod
+    xdot = velocities(model, rates)
+    np.testing.assert_allclose(xdot.reshape(res.velocities.shape), res.velocities, atol=1e-14)
+    np.testing.assert_allclose(accelerations(model, xdot, accels).reshape(model.coords.shape),
+                               res.accelerations, atol=1e-12)
+    assert np.all(res.velocities[model.fixed] == 0) and np.all(res.accelerations[model.fixed] == 0)
+
+
+def test_unspecified_actuators_are_locked():
+    model = load_model(f"{MODELS}/fig7.toml")
+    res = solve_kinematics(model, {"a2": 0.1})
+    V = res.velocities
+    r = model.rod_nodes
+    c = (model.coords[r[:, 1]] - model.coords[r[:, 0]]) / model.lengths[:, None]
+    ldot = np.einsum("ij,ij->i", c, V[r[:, 1]] - V[r[:, 0]])
+    expected = np.where(np.array(model.rod_ids) == "a2", 0.1, 0.0)
+    np.testing.assert_allclose(ldot, expected, atol=1e-12)
+
+
+def test_mobility_counts():
+    m = mobility(fourbar())
+    assert (m.actuators_free, m.actuators_locked, m.rigid_when_locked) == (1, 0, True)
+    fig7 = mobility(load_model(f"{MODELS}/fig7.toml"))
+    assert (fig7.actuators_free, fig7.actuators_locked) == (3, 0)     # Grübler: 16 - 13
+    p = mobility(platform(drop_actuator=True))
+    assert (p.actuators_free, p.actuators_locked) == (3, 1)
+    assert "mechanism" in p.message and "rigid" in m.message
+
+
+def test_redundant_input_set_is_refused():
+    with pytest.raises(KinematicsError, match="redundant"):
+        velocities(platform(drop_actuator=True), {"a0": 0.1})
+
+
+def test_over_constrained_input_set_is_refused():
+    braced = fourbar(extra_rods=[{"id": "act2", "nodes": ["A", "C"], "kind": "actuator"}])
+    with pytest.raises(KinematicsError, match="over-constrained"):
+        velocities(braced, {"act": 0.1, "act2": 0.2})
+    # a braced actuator held at rate 0 is consistent: the linkage cannot move at all
+    assert np.allclose(velocities(braced, {"act2": 0.0}), 0.0)
+
+
+def test_rates_only_for_actuators():
+    with pytest.raises(KinematicsError, match="not an actuator"):
+        velocities(fourbar(), {"AB": 0.1})
+
+
+def test_kinematics_does_not_depend_on_stiffness():
+    """Eq 32: G uses unit stiffness, so E, A and s do not change the motion."""
+    d = model_to_dict(fourbar())
+    for rod in d["rods"]:
+        rod["E"] *= 7.0
+        rod["stiffness"] = 3.0
+    a = solve_kinematics(fourbar(), {"act": 0.2}, {"act": 0.1})
+    b = solve_kinematics(model_from_dict(d), {"act": 0.2}, {"act": 0.1})
+    np.testing.assert_allclose(a.accelerations, b.accelerations, rtol=1e-12, atol=1e-14)

@@ -1,0 +1,353 @@
+"""Direct (eqs 40-59) and inverse (eqs 60-79) position problems: closed forms, quadratic
+convergence, SciPy's SLSQP on the same constrained minimum, the paper's Figs. 6 and 7."""
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from test_kinematics import (FOURBAR, MODELS, STEEL, circle_intersection, fourbar, platform,
+                             side_of)
+from vgtcore import (ConvergenceError, ModelError, SingularStructureError, load_model,
+                     model_from_dict, model_to_dict)
+from vgtcore.geometry import expanded_rod_vectors
+from vgtcore.position import (_newton_terms, solve_direct, solve_direct_sequence,
+                              solve_inverse, solve_inverse_sequence)
+
+
+def fig6():
+    return load_model(f"{MODELS}/fig6.toml")
+
+
+def fig7():
+    return load_model(f"{MODELS}/fig7.toml")
+
+
+def edit(model, **rods):
+    """A copy of ``model`` with rod fields changed: edit(m, a1={"stiffness": 5.0})."""
+    d = model_to_dict(model)
+    for rod in d["rods"]:
+        rod.update(rods.get(rod["id"], {}))
+    return model_from_dict(d, source=model.source)
+
+
+def rod_errors(model, X, kinds=("rod",)):
+    idx = model.rods_of_kind(*kinds)
+    l = np.linalg.norm(X[model.rod_nodes[idx, 1]] - X[model.rod_nodes[idx, 0]], axis=1)
+    return np.abs(l - model.lengths[idx])
+
+
+@pytest.mark.parametrize("build", [fig7, platform])
+def test_gradient_and_hessian_of_eqs_59_77_match_finite_differences(build):
+    """Λ = ½ Σ s (d − D)² + Σ λ (l − L) at a distorted configuration (δD ≠ 0, λ ≠ 0)."""
+    m = build()
+    rng = np.random.default_rng(3)
+    X = m.coords + 0.05 * rng.standard_normal(m.coords.shape)
+    springs, cons = m.rods_of_kind("actuator", "spring"), m.rods_of_kind("rod")
+    s = rng.uniform(0.5, 2.0, springs.size)
+    D, L = m.lengths[springs], m.lengths[cons]
+    lam = rng.standard_normal(cons.size)
+
+    def Lagrangian(x):
+        Xk = x.reshape(X.shape)
+        l = np.linalg.norm(Xk[m.rod_nodes[:, 1]] - Xk[m.rod_nodes[:, 0]], axis=1)
+        return 0.5 * np.sum(s * (l[springs] - D) ** 2) + lam @ (l[cons] - L)
+
+    grad, hess, _, _ = _newton_terms(m, X, springs, s, D, cons, L, lam)
+    h = 1e-6
+    E = np.eye(X.size)
+    fd_grad = np.array([(Lagrangian(X.ravel() + h * e) - Lagrangian(X.ravel() - h * e)) / (2 * h)
+                        for e in E])
+    fd_hess = np.array([(_newton_terms(m, (X.ravel() + h * e).reshape(X.shape), springs, s, D,
+                                       cons, L, lam)[0]
+                         - _newton_terms(m, (X.ravel() - h * e).reshape(X.shape), springs, s, D,
+                                         cons, L, lam)[0]) / (2 * h) for e in E])
+    np.testing.assert_allclose(grad, fd_grad, atol=1e-8)
+    np.testing.assert_allclose(hess.toarray(), fd_hess, atol=1e-7)
+    np.testing.assert_allclose(hess.toarray(), hess.toarray().T, atol=1e-14)
+
+
+# ---------------------------------------------------------------------------------------
+# direct problem
+# ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("stroke", [0.8, 0.95, 1.1, 1.25])
+def test_fourbar_output_angle_matches_closed_form(stroke):
+    m = fourbar()
+    f = FOURBAR
+    s0 = m.lengths[m.rod_index("act")]
+    res = solve_direct(m, {"act": stroke * s0}, tol=1e-13)
+    B0, C0 = m.coords[m.node_index("B")], m.coords[m.node_index("C")]
+    B = circle_intersection(f["A"], f["a"], f["E"], stroke * s0, side_of(f["A"], f["E"], B0))
+    C = circle_intersection(B, f["b"], f["D"], f["c"], side_of(B0, f["D"], C0))
+    psi = np.arctan2(C[1] - f["D"][1], C[0] - f["D"][0])
+    Cx = res.x[m.node_index("C")]
+    assert abs(np.arctan2(Cx[1] - f["D"][1], Cx[0] - f["D"][0]) - psi) < 1e-10
+    np.testing.assert_allclose(res.x[m.node_index("B")], B, atol=1e-10)
+    assert res.converged and res.max_length_error < 1e-10 * m.lengths.mean()
+
+
+def test_two_link_arm_matches_closed_form():
+    """Links O-E and E-T; actuators G-E (moves the elbow) and O-T (the reach)."""
+    l1, l2 = 1.0, 0.8
+    E0 = l1 * np.array([np.cos(1.0), np.sin(1.0)])
+    T0 = E0 + l2 * np.array([np.cos(-0.3), np.sin(-0.3)])
+    m = model_from_dict({
+        "dim": 2, "defaults": STEEL,
+        "nodes": {"O": [0, 0], "G": [1.0, 0], "E": E0.tolist(), "T": T0.tolist()},
+        "rods": [{"id": "OE", "nodes": ["O", "E"]}, {"id": "ET", "nodes": ["E", "T"]},
+                 {"id": "aE", "nodes": ["G", "E"], "kind": "actuator"},
+                 {"id": "aT", "nodes": ["O", "T"], "kind": "actuator"}],
+        "supports": {"O": ["x", "y"], "G": ["x", "y"]}}, source="arm")
+    sE, sT = 0.9 * m.lengths[2], 1.1 * m.lengths[3]
+    res = solve_direct(m, {"aE": sE, "aT": sT}, tol=1e-13)
+    E = circle_intersection([0, 0], l1, [1.0, 0], sE, side_of([0, 0], [1, 0], E0))
+    T = circle_intersection([0, 0], sT, E, l2, side_of([0, 0], E0, T0))
+    np.testing.assert_allclose(res.x[2:], [E, T], atol=1e-10)
+
+
+def test_3d_tripod_matches_trilateration():
+    """A node on three actuator legs from fixed ground points: closed-form trilateration."""
+    g = np.array([[0, 0, 0], [1.2, 0, 0], [0.3, 1.0, 0]], dtype=float)
+    P0 = np.array([0.5, 0.4, 1.0])
+    m = model_from_dict({
+        "dim": 3, "defaults": STEEL,
+        "nodes": {"g0": g[0].tolist(), "g1": g[1].tolist(), "g2": g[2].tolist(), "P": P0.tolist()},
+        "rods": [{"id": f"a{i}", "nodes": [f"g{i}", "P"], "kind": "actuator"} for i in range(3)],
+        "supports": {f"g{i}": ["x", "y", "z"] for i in range(3)}}, source="tripod")
+    r = m.lengths * np.array([1.1, 0.95, 1.05])
+    res = solve_direct(m, {f"a{i}": r[i] for i in range(3)}, tol=1e-13)
+    # trilateration in the plane z = 0 of the ground points
+    x = (r[0] ** 2 - r[1] ** 2 + 1.2 ** 2) / (2 * 1.2)
+    y = (r[0] ** 2 - r[2] ** 2 + 0.3 ** 2 + 1.0 ** 2 - 2 * 0.3 * x) / (2 * 1.0)
+    z = np.sqrt(r[0] ** 2 - x ** 2 - y ** 2)
+    np.testing.assert_allclose(res.x[3], [x, y, z], atol=1e-10)
+
+
+def test_3d_platform_reaches_the_lengths():
+    m = platform()
+    target = {f"a{i}": m.lengths[m.rod_index(f"a{i}")] * (1 + 0.1 * (i - 1)) for i in range(3)}
+    res = solve_direct(m, target)
+    L = m.lengths.copy()
+    for k, v in target.items():
+        L[m.rod_index(k)] = v
+    l = np.linalg.norm(res.x[m.rod_nodes[:, 1]] - res.x[m.rod_nodes[:, 0]], axis=1)
+    np.testing.assert_allclose(l, L, atol=1e-10)
+    np.testing.assert_array_equal(res.x[:3], m.coords[:3])       # supports do not move
+
+
+@pytest.mark.parametrize("build, setting", [
+    (fourbar, {"act": 1.3}),
+    (platform, {"a0": 1.25, "a1": 0.95}),
+])
+def test_direct_newton_converges_quadratically(build, setting):
+    m = build()
+    res = solve_direct(m, {k: v * m.lengths[m.rod_index(k)] for k, v in setting.items()},
+                       tol=1e-14)
+    e = np.array(res.history["max_length_error"])
+    assert res.nit >= 3
+    pairs = [(e[k], e[k + 1]) for k in range(len(e) - 1) if e[k] > 1e-6]
+    assert pairs and max(b / a ** 2 for a, b in pairs) < 5.0     # e_{k+1} <= C e_k², C in 1/m
+    assert len(res.history["step_norm"]) == res.nit and len(res.history["phi"]) == res.nit + 1
+
+
+def test_direct_refuses_a_mechanism():
+    with pytest.raises(SingularStructureError, match="mechanism"):
+        solve_direct(platform(drop_actuator=True), {"a0": 1.3})
+
+
+def test_direct_unreachable_length_raises_with_progress():
+    m = fourbar()
+    reach = np.linalg.norm(FOURBAR["E"]) + FOURBAR["a"]
+    with pytest.raises(ConvergenceError, match=r"phi = .*max length error = .*iterations"):
+        solve_direct(m, {"act": 1.2 * reach})
+
+
+def test_direct_length_validation():
+    m = edit(fourbar(), act={"max_length": 2.5})
+    with pytest.raises(ModelError, match="not an actuator"):
+        solve_direct(m, {"AB": 1.0})
+    with pytest.raises(ModelError, match="outside its bounds"):
+        solve_direct(m, {"act": 2.6})
+
+
+def test_direct_sequence_is_warm_started_and_names_a_failing_step():
+    m = fourbar()
+    s0 = m.lengths[m.rod_index("act")]
+    settings = [{"act": s0 * f} for f in (1.02, 1.04, 1.06, 1.08)]
+    seq = solve_direct_sequence(m, settings)
+    assert len(seq.nit) == 4 and seq.total_nit == sum(seq.nit)
+    np.testing.assert_allclose(seq.steps[-1].x, solve_direct(m, settings[-1]).x, atol=1e-9)
+    assert max(seq.nit) < solve_direct(m, settings[-1]).nit + 1
+    bad = settings[:2] + [{"act": 10.0}] + settings[2:]
+    with pytest.raises(ConvergenceError, match="step 3 of 5"):
+        solve_direct_sequence(m, bad)
+
+
+# ---------------------------------------------------------------------------------------
+# inverse problem
+# ---------------------------------------------------------------------------------------
+
+def slsqp_inverse(model, targets, bounds=None):
+    """The same constrained minimum (eqs 38-39) by SciPy's SLSQP, from the same start."""
+    X0 = model.coords.copy()
+    fixed = model.fixed.copy()
+    for node, xy in targets.items():
+        X0[model.node_index(node)] = xy
+        fixed[model.node_index(node)] = True
+    free = np.flatnonzero(~fixed.ravel())
+    spr, rods = model.rods_of_kind("actuator", "spring"), model.rods_of_kind("rod")
+    rods = rods[~fixed[model.rod_nodes[rods]].all(axis=(1, 2))]   # constant ones left out
+    D, L, s = model.lengths[spr], model.lengths[rods], model.stiffness[spr]
+
+    def lengths(z):
+        x = X0.ravel().copy()
+        x[free] = z
+        X = x.reshape(X0.shape)
+        return np.linalg.norm(X[model.rod_nodes[:, 1]] - X[model.rod_nodes[:, 0]], axis=1)
+
+    cons = [{"type": "eq", "fun": lambda z: lengths(z)[rods] - L}]
+    for rid, (kind, value) in (bounds or {}).items():
+        i = model.rod_index(rid)
+        sign = 1.0 if kind == "min" else -1.0
+        cons.append({"type": "ineq", "fun": lambda z, i=i, v=value, g=sign: g * (lengths(z)[i] - v)})
+    out = minimize(lambda z: 0.5 * np.sum(s * (lengths(z)[spr] - D) ** 2), X0.ravel()[free],
+                   method="SLSQP", constraints=cons, options={"ftol": 1e-15, "maxiter": 500})
+    x = X0.ravel().copy()
+    x[free] = out.x
+    return x.reshape(X0.shape), out
+
+
+def kkt_residual(model, res, targets):
+    """|∇φ + Σ λ h| over the DOFs that are neither supported nor prescribed (eq 63)."""
+    fixed = model.fixed.copy()
+    for node in targets:
+        fixed[model.node_index(node)] = True
+    l = res.lengths
+    force = np.zeros(model.n_rods)
+    spr = model.rods_of_kind("actuator", "spring")
+    force[spr] = model.stiffness[spr] * (l[spr] - model.lengths[spr])
+    for rid, lam in res.multipliers.items():
+        force[model.rod_index(rid)] += lam
+    for rid, lam in res.bound_multipliers.items():
+        force[model.rod_index(rid)] += lam
+    g = expanded_rod_vectors(res.x, model.rod_nodes) @ force
+    return np.abs(g[~fixed.ravel()]).max()
+
+
+FIG7_TARGET = {"P": [2.6, 2.25]}
+
+
+def test_inverse_meets_constraints_and_kkt():
+    m = fig7()
+    res = solve_inverse(m, FIG7_TARGET)
+    assert res.converged and not res.redundant_rods and not res.active_bounds
+    assert rod_errors(m, res.x).max() < 1e-10
+    np.testing.assert_array_equal(res.x[m.node_index("P")], FIG7_TARGET["P"])
+    assert kkt_residual(m, res, FIG7_TARGET) < 1e-10
+    assert all(res.criteria[k] < res.tolerances[k] for k in res.criteria)
+    assert set(res.actuator_lengths) == {"a1", "a2", "a3"} and len(res.multipliers) == 13
+
+
+def test_inverse_is_the_slsqp_constrained_minimum():
+    m = edit(fig7(), a1={"stiffness": 2.0}, a3={"stiffness": 0.5})
+    res = solve_inverse(m, FIG7_TARGET)
+    X, out = slsqp_inverse(m, FIG7_TARGET)
+    assert out.success
+    np.testing.assert_allclose(res.x, X, atol=1e-6)
+    assert res.phi <= out.fun * (1 + 1e-9) + 1e-15
+
+
+def test_inverse_3d_platform_matches_slsqp():
+    m = platform()
+    # t0 hangs on the fixed leg t0-g1: move it on that sphere (a rotation about g1)
+    g1, t0 = m.coords[m.node_index("g1")], m.coords[m.node_index("t0")]
+    c, s = np.cos(0.08), np.sin(0.08)
+    t0 = g1 + np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) @ (t0 - g1)
+    res = solve_inverse(m, {"t0": t0})
+    X, out = slsqp_inverse(m, {"t0": t0})
+    assert rod_errors(m, res.x).max() < 1e-10
+    np.testing.assert_allclose(res.x, X, atol=1e-6)
+
+
+def test_stiffer_springs_move_less():
+    """Section 4: the stiffnesses s_i decide which actuators take the movement."""
+    base = fig7()
+    L0 = {r: base.lengths[base.rod_index(r)] for r in ("a1", "a2", "a3")}
+    moves = {}
+    for stiff in ("a1", "a2", "a3"):
+        m = edit(base, **{stiff: {"stiffness": 100.0}})
+        res = solve_inverse(m, FIG7_TARGET)
+        moves[stiff] = {r: abs(res.actuator_lengths[r] - L0[r]) for r in L0}
+    equal = solve_inverse(base, FIG7_TARGET)
+    for stiff in L0:
+        assert moves[stiff][stiff] < abs(equal.actuator_lengths[stiff] - L0[stiff])
+        assert moves[stiff][stiff] < min(moves[other][stiff] for other in L0 if other != stiff)
+
+
+def test_fig6_reaches_p1_in_four_iterations():
+    """Paper, Fig. 6: one of the two solutions after four iterations. P0 -> P1 is a 0.10 m
+    step (7 % of the 1.4 m reach of P), tolerance tol = 1e-8 in the three eq-79 criteria."""
+    m = fig6()
+    P1 = m.coords[m.node_index("P")] + [0.10, 0.0]
+    res = solve_inverse(m, {"P": P1}, tol=1e-8)
+    assert res.nit <= 4
+    assert rod_errors(m, res.x).max() < 1e-10
+    # two DOF, two prescribed coordinates: an initial-position problem, so s_i do not matter
+    other = solve_inverse(edit(m, a1={"stiffness": 50.0}), {"P": P1}, tol=1e-8)
+    np.testing.assert_allclose(other.x, res.x, atol=1e-10)
+
+
+def test_redundant_rods_are_handled():
+    m = fig7()
+    d = model_to_dict(m)
+    d["rods"].append({**d["rods"][0], "id": "c1_x", "nodes": ["N1", "N3"]})   # over-braced c1
+    braced = model_from_dict(d, source="braced")
+    res = solve_inverse(braced, FIG7_TARGET)
+    assert len(res.redundant_rods) == 1
+    assert rod_errors(braced, res.x).max() < 1e-10
+    np.testing.assert_allclose(res.x, solve_inverse(m, FIG7_TARGET).x, atol=1e-10)
+    assert res.multipliers[res.redundant_rods[0]] == 0.0
+
+
+def test_actuator_bound_becomes_active_and_matches_slsqp():
+    free = solve_inverse(fig7(), FIG7_TARGET)
+    cap = free.actuator_lengths["a2"] - 0.03
+    m = edit(fig7(), a2={"max_length": cap})
+    res = solve_inverse(m, FIG7_TARGET)
+    assert res.active_bounds == {"a2": "max"} and res.bound_multipliers["a2"] > 0
+    assert abs(res.actuator_lengths["a2"] - cap) < 1e-10
+    X, out = slsqp_inverse(m, FIG7_TARGET, bounds={"a2": ("max", cap)})
+    np.testing.assert_allclose(res.x, X, atol=1e-6)
+    assert kkt_residual(m, res, FIG7_TARGET) < 1e-9
+
+
+def test_target_out_of_reach_raises_with_progress():
+    with pytest.raises(ConvergenceError, match="sum of squared rod length errors"):
+        solve_inverse(fig7(), {"P": [6.0, 2.0]})
+
+
+def test_inverse_refuses_a_free_mode():
+    m = fig7()
+    d = model_to_dict(m)
+    d["rods"] = [r for r in d["rods"] if r["id"] != "a3"]          # c3 swings freely
+    with pytest.raises(SingularStructureError, match="free mode"):
+        solve_inverse(model_from_dict(d, source="no-a3"), {"N5": [1.55, 2.45]})
+
+
+def test_inverse_sequence_fig7_and_failing_step():
+    m = fig7()
+    P0 = m.coords[m.node_index("P")]
+    ang = 2 * np.pi * np.arange(1, 5) / 12
+    targets = [{"P": P0 + 0.3 * np.array([np.cos(a) - 1, np.sin(a)])} for a in ang]
+    seq = solve_inverse_sequence(m, targets)
+    assert len(seq.steps) == 4 and seq.total_nit == sum(seq.nit) and max(seq.nit) <= 6
+    for step in seq.steps:
+        assert rod_errors(m, step.x).max() < 1e-10
+    with pytest.raises(ConvergenceError, match="step 3 of 4"):
+        solve_inverse_sequence(m, targets[:2] + [{"P": [6.0, 2.0]}] + targets[3:])
+
+
+def test_target_breaking_a_held_rod_is_refused_at_once():
+    m = platform()          # t0 hangs on the rigid leg t0-g1 whose other end is supported
+    with pytest.raises(ConvergenceError, match="'leg0' joins two held nodes"):
+        solve_inverse(m, {"t0": m.coords[m.node_index("t0")] + [0.05, 0.0, 0.0]})
