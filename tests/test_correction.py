@@ -188,3 +188,21 @@ def test_bad_requests_are_refused(truss):
         correct(truss, "F9", ("D1",))
     with pytest.raises(ModelError, match="unknown objective"):
         correct(truss, "F1", ("D1",), "volume")
+
+
+def test_a_link_that_does_not_move_the_points_gets_no_force():
+    """warren8 is statically determinate: a stroke of v4 moves T4 only, not B3 or B5."""
+    from pathlib import Path
+
+    from vgtcore import Influence, load_model
+
+    model = load_model(Path(__file__).parents[1] / "studies" / "models" / "warren8.toml")
+    statics = Statics(model)
+    S = model.rod_indices(["v4"])
+    dofs, _ = model.precision_dofs()
+    U = influence_matrix(statics, S)
+    assert np.abs(U[dofs]).max() < 1e-12 * np.abs(U).max()      # round-off only
+    res = correct(statics, "F1+F2", ["v4"], "points")
+    assert res.beta == 1.0 and np.all(res.forces == 0.0)
+    form = Influence(statics).points_form
+    assert np.all(form.beta(S) == 1.0) and np.all(form.forces(S) == 0.0)

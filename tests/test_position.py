@@ -1,6 +1,8 @@
 """Direct (eqs 40-59) and inverse (eqs 60-79) position problems: closed forms, quadratic
 convergence, SciPy's SLSQP on the same constrained minimum, the paper's Figs. 6 and 7."""
 
+import os
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
@@ -351,3 +353,27 @@ def test_target_breaking_a_held_rod_is_refused_at_once():
     m = platform()          # t0 hangs on the rigid leg t0-g1 whose other end is supported
     with pytest.raises(ConvergenceError, match="'leg0' joins two held nodes"):
         solve_inverse(m, {"t0": m.coords[m.node_index("t0")] + [0.05, 0.0, 0.0]})
+
+
+def test_a_jump_to_the_mirrored_branch_is_refused_and_substeps_avoid_it():
+    """Lengths alone cannot tell a component from its mirror image: the solver must."""
+    from vgtcore.position import mirrored_components
+
+    model = load_model(os.path.join(MODELS, "vgt4_reduced.toml"))
+    acts = model.rods_of_kind("actuator")
+    setting = {model.rod_ids[i]: 1.05 * model.lengths[i] for i in acts}
+    with pytest.raises(ConvergenceError, match="mirror-image assembly of component"):
+        solve_direct(model, setting)
+    seq = solve_direct_sequence(model, [setting])
+    x = seq.steps[0].x
+    assert mirrored_components(model, model.coords, x) == []
+    lengths = model.with_coords(x).lengths
+    np.testing.assert_allclose(lengths[acts], [setting[model.rod_ids[i]] for i in acts], rtol=1e-9)
+    rigid = model.rods_of_kind("rod")
+    np.testing.assert_allclose(lengths[rigid], model.lengths[rigid], rtol=1e-9)
+    # a reflected component is reported, a rotated one is not
+    c = model.coords
+    mirrored = c * np.array([1.0, -1.0])
+    rotated = c @ np.array([[0.0, -1.0], [1.0, 0.0]]).T
+    assert set(mirrored_components(model, c, mirrored)) == set(model.components)
+    assert mirrored_components(model, c, rotated) == []

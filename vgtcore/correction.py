@@ -27,6 +27,11 @@ from .errors import ModelError
 
 OBJECTIVES = ("energy", "points", "component")
 
+#: a link whose unit stroke moves the precision points by less than this (m per m) does not
+#: move them at all: its column of R U is round-off and is set to zero (else the least-squares
+#: forces of eqs 28-30 would blow that noise up into huge forces)
+SILENT_LINK = 1e-10
+
 
 @dataclass(frozen=True)
 class ComponentCorrection:
@@ -96,6 +101,16 @@ def least_squares_forces(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     return f
 
 
+def silence_columns(W: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """``W`` (n_c, u) with the columns of links that do not move the points set to zero.
+
+    ``W_j k_j`` is the motion of the precision-point DOFs per unit stroke of link j
+    (stroke ``e_j = f_j / k_j``); below :data:`SILENT_LINK` it is round-off.
+    """
+    silent = np.linalg.norm(W, axis=0) * k < SILENT_LINK
+    return np.where(silent[None, :], 0.0, W)
+
+
 def _ratio(after: float, before: float) -> float:
     return after / before if before > 0 else 0.0
 
@@ -128,7 +143,8 @@ def _points(statics, delta, S, links, dofs, weights):
     """
     U = influence_matrix(statics, S)
     root = np.sqrt(weights)
-    f, *_ = la.lstsq(root[:, None] * U[dofs], -root * delta[dofs], cond=1e-12,
+    W = silence_columns(U[dofs], statics.k[S])
+    f, *_ = la.lstsq(root[:, None] * W, -root * delta[dofs], cond=1e-12,
                      lapack_driver="gelsd")
     corrected = delta + U @ f
     before = 0.5 * float(np.sum(weights * delta[dofs] ** 2))

@@ -26,7 +26,7 @@ import numpy as np
 import scipy.linalg as la
 
 from .components import build_components, local_rod_vectors
-from .correction import OBJECTIVES
+from .correction import OBJECTIVES, silence_columns
 from .errors import ModelError
 
 #: relative eigenvalue cut-off of the rank-revealing solves with Φ_SS
@@ -127,7 +127,7 @@ class Influence:
         R = np.zeros((self.model.n_dofs, dofs.size))
         R[dofs, np.arange(dofs.size)] = 1.0
         Z = self.statics.solve(R)                                          # K Z = Rᵀ
-        W = np.asarray((self.H_c.T @ Z).T)
+        W = silence_columns(np.asarray((self.H_c.T @ Z).T), self.statics.k[self.candidates])
         return W, self.delta[dofs].T, xi
 
     @cached_property

@@ -46,7 +46,7 @@ position after position) warm-start each step from the previous solution.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg as la
@@ -218,6 +218,12 @@ def _direct_newton(model, L, tol, max_iter, what="direct position problem") -> P
         hist["phi"].append(0.5 * float(dL @ dL))
         hist["max_length_error"].append(float(np.abs(dL).max()))
         if hist["max_length_error"][-1] <= tol * scale:
+            flipped = mirrored_components(model, model.coords, X)
+            if flipped:
+                raise ConvergenceError(
+                    f"{model.source}: {what} jumped to the mirror-image assembly of component "
+                    f"{flipped[0]!r} (the lengths are met, but on another branch): take smaller "
+                    f"steps ({report()})")
             return PositionResult(X.copy(), l, True, k, hist["phi"][-1],
                                   hist["max_length_error"][-1], hist,
                                   f"converged in {k} iterations")
@@ -238,6 +244,37 @@ def _direct_newton(model, L, tol, max_iter, what="direct position problem") -> P
     raise ConvergenceError(f"{model.source}: {what} did not converge ({report()})")
 
 
+def mirrored_components(model, X0: np.ndarray, X: np.ndarray) -> list[str]:
+    """Components whose nodes at ``X`` are a mirror image of those at ``X0``.
+
+    Rods fix lengths only, so Newton may land on the reflected assembly of a rigid component:
+    the same lengths, the other branch. For a rigid motion the cross-covariance
+    ``Σ (p − p̄)(q − q̄)ᵀ`` of a component's nodes has a positive determinant; a reflection
+    makes it negative. Components whose nodes span less than the plane (2D) or space (3D)
+    cannot be mirrored and are skipped.
+    """
+    comps = model.components
+    if not comps:
+        return []
+    names = list(comps)
+    pairs = np.array([(node, k) for k, name in enumerate(names)
+                      for node in np.unique(model.rod_nodes[comps[name]])])
+    node, group = pairs[:, 0], pairs[:, 1]
+    count = np.bincount(group, minlength=len(names))[:, None]
+    centre = lambda Y: Y[node] - (np.add.reduceat(Y[node], np.flatnonzero(  # noqa: E731
+        np.r_[True, group[1:] != group[:-1]])) / count)[group]
+    P, Q = centre(X0), centre(X)
+    dim = model.dim
+    C = np.zeros((len(names), dim, dim))
+    np.add.at(C, group, P[:, :, None] * Q[:, None, :])
+    S = np.zeros((len(names), dim, dim))
+    np.add.at(S, group, P[:, :, None] * P[:, None, :])
+    spread = np.linalg.det(S)
+    size = np.einsum("kii->k", S) ** dim
+    det = np.linalg.det(C)
+    return [names[k] for k in np.flatnonzero((det < 0) & (spread > 1e-9 * size))]
+
+
 def solve_direct(model, lengths: dict, tol: float = 1e-10, max_iter: int = 50) -> PositionResult:
     """Direct position problem: the configuration with the given actuator lengths (eqs 40-59).
 
@@ -252,24 +289,45 @@ def solve_direct(model, lengths: dict, tol: float = 1e-10, max_iter: int = 50) -
 
 
 def solve_direct_sequence(model, settings: list, tol: float = 1e-10,
-                          max_iter: int = 50) -> SequenceResult:
+                          max_iter: int = 50, max_halvings: int = 4) -> SequenceResult:
     """Direct problems in succession; step j starts from step j−1's solution.
 
     ``settings[j]`` maps actuator ids to lengths; actuators not named keep their last length;
-    the rigid lengths are those of ``model`` throughout (no drift). A failing step raises
-    ConvergenceError naming the step and stops.
+    the rigid lengths are those of ``model`` throughout (no drift). A step whose Newton run
+    fails (no convergence, or a jump to a mirrored branch) is retried as 2, 4, … up to
+    ``2**max_halvings`` equal sub-steps; the iterations of all sub-steps count for the step.
+    A step that fails even so raises ConvergenceError naming the step, and stops.
     """
     L = model.lengths
     current = model
     steps = []
     for j, setting in enumerate(settings):
-        L = _set_lengths(model, setting, L)
+        target = _set_lengths(model, setting, L)
         what = f"direct position problem, step {j + 1} of {len(settings)}"
-        result = _direct_newton(current, L, tol, max_iter, what)
+        result = _substepped(current, L, target, tol, max_iter, max_halvings, what)
         steps.append(result)
+        L = target
         current = current.with_coords(result.x)
     nit = tuple(r.nit for r in steps)
     return SequenceResult(tuple(steps), nit, sum(nit))
+
+
+def _substepped(model, L0, L1, tol, max_iter, max_halvings, what) -> PositionResult:
+    """Reach lengths ``L1`` from the configuration of ``model`` (at ``L0``) in 1, 2, 4 … steps."""
+    for h in range(max_halvings + 1):
+        n_sub = 2 ** h
+        current, nit = model, 0
+        try:
+            for k in range(1, n_sub + 1):
+                L = L0 + (L1 - L0) * (k / n_sub)
+                result = _direct_newton(current, L, tol, max_iter, what)
+                current, nit = current.with_coords(result.x), nit + result.nit
+        except ConvergenceError:
+            if h == max_halvings:
+                raise
+        else:
+            return replace(result, nit=nit, message=f"converged in {nit} iterations"
+                           + (f" over {n_sub} sub-steps" if n_sub > 1 else ""))
 
 
 # ---------------------------------------------------------------------------------------
