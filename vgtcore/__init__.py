@@ -4,16 +4,22 @@ Model files, geometry, linear statics (eq 1), the active-link correction (eqs 2-
 kinematics (eqs 31-37) and the position problems (eqs 38-79). No knowledge of placement.
 """
 
+from .correction import CorrectionResult, correct
 from .errors import (ConvergenceError, KinematicsError, ModelError, SingularStructureError,
                      VGTError)
+from .influence import Influence, QuadraticForm
+from .kinematics import mobility, solve_kinematics
 from .model import (LoadCase, Model, PrecisionPoint, load_model, model_from_arrays,
                     model_from_dict, model_to_dict)
+from .position import (solve_direct, solve_direct_sequence, solve_inverse,
+                       solve_inverse_sequence)
+from .reduced import ReducedPair, place_full_model
 from .statics import Statics
-from .correction import CorrectionResult, correct
-from .influence import Influence, QuadraticForm
 
 __all__ = [
     "VGTError", "ModelError", "SingularStructureError", "ConvergenceError", "KinematicsError",
-    "Model", "LoadCase", "PrecisionPoint", "load_model", "model_from_arrays", "model_from_dict", "model_to_dict",
-    "Statics", "correct", "CorrectionResult", "Influence", "QuadraticForm",
+    "Model", "LoadCase", "PrecisionPoint", "load_model", "model_from_arrays", "model_from_dict",
+    "model_to_dict", "Statics", "correct", "CorrectionResult", "Influence", "QuadraticForm",
+    "mobility", "solve_kinematics", "solve_direct", "solve_direct_sequence", "solve_inverse",
+    "solve_inverse_sequence", "ReducedPair", "place_full_model",
 ]
