@@ -1,0 +1,67 @@
+"""``vgt search``: a quick active-link placement on a model's own geometry.
+
+The model's coordinates are the single configuration and every load case is a scenario;
+the chosen method minimizes the worst (or mean) β of eq 27 over them. For many
+configurations and reports, use a study (``vgt place``).
+"""
+
+from __future__ import annotations
+
+from vgtcore.correction import OBJECTIVES
+from vgtcore.model import load_model
+
+from .cli import UsageError, emit_json
+from .objective import AGGREGATES
+from .parallel import BACKENDS
+from .scenarios import build_scenarios
+from .search import METHODS, Problem, search
+
+
+def register(sub) -> None:
+    p = sub.add_parser("search", help="place u active links on the model's geometry "
+                       "(every load case a scenario)")
+    p.add_argument("model", help="model file (.toml or .json)")
+    p.add_argument("-u", type=int, required=True, help="number of active links")
+    p.add_argument("--objective", choices=OBJECTIVES, default="energy")
+    p.add_argument("--aggregate", choices=AGGREGATES, default="max",
+                   help="worst case (max) or mean over the load cases")
+    p.add_argument("--method", choices=METHODS, default="ga")
+    p.add_argument("--candidates", help="candidate rod ids, comma separated "
+                   "(default: every rod of kind 'rod')")
+    p.add_argument("--seed", type=int, help="seed of the random methods (ga, random)")
+    p.add_argument("--n-jobs", type=int, help="parallel workers (default: every core)")
+    p.add_argument("--backend", choices=BACKENDS, help="joblib backend (default: loky)")
+    p.add_argument("--scheduler", help="dask.distributed scheduler address (with --backend dask)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run_search)
+
+
+def _candidates(text):
+    if text is None:
+        return None
+    ids = [r.strip() for r in text.split(",")]
+    if not all(ids):
+        raise UsageError(f"--candidates {text!r}: give rod ids separated by commas")
+    return ids
+
+
+def run_search(args) -> None:
+    model = load_model(args.model)
+    scenarios = build_scenarios(model, objective=args.objective,
+                                candidates=_candidates(args.candidates), n_jobs=1)
+    problem = Problem(scenarios, args.u, args.aggregate)
+    r = search(problem, args.method, seed=args.seed, n_jobs=args.n_jobs,
+               backend=args.backend, scheduler=args.scheduler)
+    per_case = {load: value for (_, load), value in r.per_scenario_dict().items()}
+    if args.json:
+        emit_json({"method": r.method, "u": r.u, "links": list(r.links),
+                   "objective": r.objective, "per_scenario": per_case,
+                   "evaluations": r.evaluations, "seconds": r.seconds})
+        return
+    print(f"{model.name}: {args.method} placement of u = {r.u} active links "
+          f"({args.objective} objective, {args.aggregate} over {len(per_case)} load cases)")
+    print(f"  links      {', '.join(r.links)}")
+    print(f"  objective  {r.objective:.6g} (worst: {r.worst[1]})")
+    for case, value in per_case.items():
+        print(f"  beta {case:<12} {value:.6g}")
+    print(f"  {r.evaluations} evaluations in {r.seconds:.3g} s")

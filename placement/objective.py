@@ -1,0 +1,178 @@
+"""The batched worst-case objective: many placements on every scenario in one call.
+
+For a placement S (u candidate positions) and scenario s = (m, l) the fast form of the
+correction (DESIGN.md; eqs 22-27, 28-30 or 2-27 by objective) is
+
+    q_s(S) = g_{s,S}ᵀ Φ_{m,SS}⁺ g_{s,S},    β_s(S) = 1 − q_s(S) / 2V_s     (eq 27)
+
+and the placement objective aggregates β over the scenarios: the worst case max_s β_s(S)
+(or the mean). :class:`Objective` evaluates a batch of P placements (a P×u integer array of
+candidate positions) at once: it gathers the u×u blocks Φ_SS of every placement in every
+configuration with the loads, ``W = [Φ_SS | g_Sᵀ]`` (u, u + L, P, M), and runs a
+semidefinite Cholesky factorization ``Φ_SS = R Rᵀ`` vectorized over (P, M) — Python loops
+only over the u columns — with the forward solves ``R y = g_S`` for all L loads folded in
+(the load columns are eliminated with the rest), so that ``q = |y|²``.
+
+Φ_SS is singular when links are dependent (two collinear rods between supports, more links
+than precision-point DOFs, rods outside every component, a link named twice). The
+factorization then meets a pivot that is zero up to round-off; that column lies in the span
+of the previous ones and is dropped (its row of R is zero). Because g_S lies in range(Φ_SS)
+(g_S = H_Sᵀ δ with δ = K⁻¹F, or Wᵀξδ_c), dropping dependent columns gives exactly the
+least-squares value g_Sᵀ Φ_SS⁺ g_S — finite, never NaN.
+
+Work is cut into chunks of placements so that memory stays bounded; results do not depend on
+the chunking (every operation is elementwise per placement).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .scenarios import PlacementError, ScenarioSet
+
+AGGREGATES = ("max", "mean")
+#: a Cholesky pivot below this fraction of its own diagonal entry marks a dependent link
+PIVOT_TOL = 1e-10
+#: a pivot below this fraction of the configuration's largest Φ_jj is round-off
+NOISE_TOL = 1e-14
+#: memory bound of one chunk of placements (bytes)
+CHUNK_BYTES = 2 * 2**20
+
+
+def pivot_threshold(diag: np.ndarray, floor) -> np.ndarray:
+    """Pivot k of a block is kept only above ``max(PIVOT_TOL · diag_k, floor)``.
+
+    ``diag`` (u, *B): the block's diagonal before elimination; ``floor`` (broadcast to B):
+    ``NOISE_TOL`` times the largest Φ_jj of the configuration — a column that small is
+    round-off (a rod with no influence on what is measured), not a link.
+    """
+    return np.maximum(PIVOT_TOL * diag, floor)
+
+
+def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray) -> np.ndarray:
+    """``q = G A⁺ Gᵀ`` (diagonal) for a batch of PSD systems with G in range(A).
+
+    ``W`` (u, u + L, *B) holds the augmented rows ``[A | Gᵀ]``: A (u, u) symmetric positive
+    semidefinite and G (L, u) the right-hand sides of L loads; it is overwritten. Semidefinite
+    Cholesky, right-looking: for each column k, ``r = 1/√d_k`` (0 when the pivot d_k is not
+    above ``threshold[k]``, (u, *B), see :func:`pivot_threshold`: a dependent column is
+    dropped), ``v = r W[k, k+1:]`` (the factor's column below the pivot, then the forward
+    solve ``y_k`` of every load), ``q += y_k²`` and ``W[k+1:, k+1:] −= v vᵀ``.
+    Returns q (L, *B).
+    """
+    q = np.zeros(W.shape[1:])[u:]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for k in range(u):
+            d = W[k, k]
+            r = np.where(d > threshold[k], 1.0 / np.sqrt(d), 0.0)
+            v = W[k, k + 1:] * r
+            q += v[u - k - 1:] ** 2
+            if k + 1 < u:
+                W[k + 1:, k + 1:] -= v[: u - k - 1, None] * v[None, :]
+    return q
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Result of one batched evaluation of P placements on the M×L scenarios.
+
+    ``values`` (P,) the aggregate objective; ``beta`` (P, M, L) per-scenario β (None unless
+    asked for); ``worst`` (P,) the flat index m·L + l of the arg-worst scenario.
+    """
+
+    values: np.ndarray
+    worst: np.ndarray
+    beta: np.ndarray | None = None
+
+
+class Objective:
+    """The aggregate objective over a :class:`ScenarioSet`, evaluated in batches.
+
+    ``aggregate``: ``"max"`` (worst case) or ``"mean"`` over all scenarios. Counters:
+    ``evaluations`` (placements evaluated on all scenarios) and ``scenario_evaluations``
+    (placement × scenario pairs).
+    """
+
+    def __init__(self, scenarios: ScenarioSet, aggregate: str = "max",
+                 chunk_bytes: int = CHUNK_BYTES):
+        if aggregate not in AGGREGATES:
+            raise PlacementError(f"unknown aggregate {aggregate!r} (use {', '.join(AGGREGATES)})")
+        self.scenarios = scenarios
+        self.aggregate = aggregate
+        self.chunk_bytes = int(chunk_bytes)
+        self.n_candidates = scenarios.n_candidates
+        self.M, self.L = scenarios.twoV.shape
+        # candidate axes first: a gathered entry W[i, j] is a contiguous (P, M) slab
+        self._PhiT = np.ascontiguousarray(scenarios.Phi.transpose(1, 2, 0))   # (c, c, M)
+        self._gT = np.ascontiguousarray(scenarios.g.transpose(2, 1, 0))       # (c, L, M)
+        self._corrects = scenarios.twoV > 0
+        self._twoV = np.where(self._corrects, scenarios.twoV, 1.0)
+        self.floor = noise_floor(scenarios)                                    # (M,)
+        self.evaluations = 0
+        self.scenario_evaluations = 0
+
+    # -- public ------------------------------------------------------------------------
+    def __call__(self, X) -> np.ndarray:
+        """Aggregate objective (P,) of the placements X (P, u)."""
+        return self.evaluate(X).values
+
+    def evaluate(self, X, per_scenario: bool = False) -> Evaluation:
+        """Evaluate the placements X (P, u) of candidate positions on all scenarios."""
+        X = self._check(X)
+        P = X.shape[0]
+        values = np.empty(P)
+        worst = np.empty(P, dtype=np.intp)
+        beta = np.empty((P, self.M, self.L)) if per_scenario else None
+        step = self.chunk_size(X.shape[1])
+        for start in range(0, P, step):
+            part = slice(start, min(start + step, P))
+            b = self._beta(X[part])
+            flat = b.reshape(b.shape[0], -1)
+            values[part] = flat.max(axis=1) if self.aggregate == "max" else flat.mean(axis=1)
+            worst[part] = flat.argmax(axis=1)
+            if per_scenario:
+                beta[part] = b
+        self.evaluations += P
+        self.scenario_evaluations += P * self.M * self.L
+        return Evaluation(values=values, worst=worst, beta=beta)
+
+    def beta(self, X) -> np.ndarray:
+        """Per-scenario β (P, M, L) of the placements X (P, u)."""
+        return self.evaluate(X, per_scenario=True).beta
+
+    def value(self, positions) -> float:
+        """Aggregate objective of one placement (a sequence of candidate positions)."""
+        return float(self(np.asarray(positions, dtype=np.intp)[None, :])[0])
+
+    def chunk_size(self, u: int) -> int:
+        """Placements per chunk so that the temporaries stay within ``chunk_bytes``."""
+        per = 8 * self.M * (3 * u * (u + self.L) + 4 * self.L + 4)
+        return max(1, self.chunk_bytes // per)
+
+    # -- internals ---------------------------------------------------------------------
+    def _check(self, X) -> np.ndarray:
+        X = np.asarray(X)
+        if X.ndim != 2 or not np.issubdtype(X.dtype, np.integer):
+            raise PlacementError(f"placements must be a 2-D integer array (P, u), got "
+                                 f"{X.dtype} of shape {X.shape}")
+        if X.size and (X.min() < 0 or X.max() >= self.n_candidates):
+            raise PlacementError(f"candidate positions must lie in 0..{self.n_candidates - 1}")
+        return X.astype(np.intp, copy=False)
+
+    def _beta(self, X: np.ndarray) -> np.ndarray:
+        """β (P, M, L) of one chunk."""
+        cols = X.T                                                   # (u, P)
+        u, P = cols.shape
+        W = np.empty((u, u + self.L, P, self.M))
+        W[:, :u] = self._PhiT[cols[:, None, :], cols[None, :, :]]    # Φ_SS
+        W[:, u:] = self._gT[cols].transpose(0, 2, 1, 3)              # g_Sᵀ
+        threshold = pivot_threshold(W[np.arange(u), np.arange(u)], self.floor)
+        q = semidefinite_reduction(W, u, threshold).transpose(1, 2, 0)
+        return np.where(self._corrects, 1.0 - q / self._twoV, 0.0)
+
+
+def noise_floor(scenarios: ScenarioSet) -> np.ndarray:
+    """Per configuration (M,): ``NOISE_TOL · max_j Φ_jj``, the round-off floor of a pivot."""
+    return NOISE_TOL * np.diagonal(scenarios.Phi, axis1=1, axis2=2).max(axis=1)

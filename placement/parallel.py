@@ -1,0 +1,77 @@
+"""Where parallel work runs: joblib everywhere, the backend a setting.
+
+Library code calls :func:`parallel_map`, which hands independent tasks to
+``joblib.Parallel()`` and lets the active ``joblib.parallel_config`` choose where they run.
+:func:`backend` sets that configuration:
+
+* ``"loky"`` (default): worker processes on this machine;
+* ``"threading"``: threads (numpy releases the GIL in the heavy parts);
+* ``"dask"``: a ``dask.distributed`` cluster — ``Client(scheduler)`` is opened and
+  ``joblib.parallel_config(backend="dask")`` routes the tasks to its workers (``scheduler``
+  None starts a local cluster).
+
+Tasks never write into their arguments (joblib passes arrays over 1 MB to loky workers as
+read-only memmaps) and carry their own seeds, so results never depend on the backend or on
+``n_jobs``.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import joblib
+
+BACKENDS = ("loky", "threading", "dask")
+
+
+def effective_jobs(n_jobs, n_tasks: int) -> int:
+    """Workers to use for ``n_tasks`` tasks: ``None`` or -1 means every core, ``-k`` all but
+    k−1, never more than the tasks."""
+    if n_jobs is None:
+        n_jobs = -1
+    n_jobs = int(n_jobs)
+    if n_jobs == 0:
+        from .scenarios import PlacementError
+        raise PlacementError("n_jobs must not be 0 (use 1 for serial, -1 for every core)")
+    if n_jobs < 0:
+        n_jobs = max(joblib.cpu_count() + 1 + n_jobs, 1)
+    return max(min(n_jobs, n_tasks), 1)
+
+
+def parallel_map(func, arg_tuples, n_jobs=None) -> list:
+    """``[func(*args) for args in arg_tuples]``, in order, run by joblib's active backend.
+
+    ``func`` must be a module-level function (it is pickled for process and dask workers).
+    With one effective worker the tasks run in this process without a pool.
+    """
+    arg_tuples = list(arg_tuples)
+    jobs = effective_jobs(n_jobs, len(arg_tuples))
+    if jobs == 1:
+        return [func(*args) for args in arg_tuples]
+    return joblib.Parallel(n_jobs=jobs)(joblib.delayed(func)(*args) for args in arg_tuples)
+
+
+@contextmanager
+def backend(name: str | None = "loky", scheduler: str | None = None):
+    """Context in which :func:`parallel_map` (and any joblib code) runs on ``name``.
+
+    ``scheduler`` is the address of a dask.distributed scheduler (``"tcp://host:8786"``), only
+    with ``name="dask"``. Yields the dask ``Client`` (or None).
+    """
+    from .scenarios import PlacementError
+    name = name or "loky"
+    if name not in BACKENDS:
+        raise PlacementError(f"unknown parallel backend {name!r} (use {', '.join(BACKENDS)})")
+    if scheduler is not None and name != "dask":
+        raise PlacementError(f"a scheduler address needs the dask backend, not {name!r}")
+    if name != "dask":
+        with joblib.parallel_config(backend=name):
+            yield None
+        return
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise PlacementError("the dask backend needs dask.distributed "
+                             "(pip install 'dask[distributed]')") from None
+    with Client(scheduler) as client, joblib.parallel_config(backend="dask"):
+        yield client

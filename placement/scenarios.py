@@ -1,0 +1,251 @@
+"""Scenario precompute: the quadratic forms of every (configuration m, load set l).
+
+A placement problem is posed over scenarios s = (m, l): configuration m is the full model at
+one position (same topology, other node coordinates), load set l a force vector. In each
+configuration the stiffness matrix is factorized once (eq 1) and the chosen objective —
+whole-structure energy (eqs 22-27), precision points (eqs 28-30) or component-wise energy
+(eqs 2-27) — is reduced to its fast form (:class:`vgtcore.influence.QuadraticForm`)
+
+    β_{m,l}(S) = 1 − g_{m,l,S}ᵀ Φ_{m,SS}⁺ g_{m,l,S} / 2V_{m,l}
+
+over the candidate rods. :class:`ScenarioSet` stacks them: ``Phi`` (M, c, c), ``g`` (M, L, c),
+``twoV`` (M, L). It is all that the placement methods consume: plain arrays and labels,
+picklable and cheap to ship to parallel workers.
+
+Configurations are computed in parallel with joblib (:func:`placement.parallel.parallel_map`);
+workers only read their arguments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from vgtcore.correction import OBJECTIVES
+from vgtcore.errors import ModelError, VGTError
+from vgtcore.influence import Influence, QuadraticForm
+from vgtcore.model import Model
+from vgtcore.statics import Statics
+
+from .parallel import parallel_map
+
+
+class PlacementError(VGTError, ValueError):
+    """A placement problem is ill-posed (u out of range, no scenarios, bad option ...)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioSet:
+    """The quadratic forms of M configurations × L load sets over c candidate rods.
+
+    ``Phi`` (M, c, c), ``g`` (M, L, c), ``twoV`` (M, L): the form of
+    :class:`~vgtcore.influence.QuadraticForm` per configuration. Labels: ``configurations``
+    (M names), ``loads`` (L names), ``candidates`` (c rod ids, model order),
+    ``rod_indices`` (c model rod indices), ``components`` (c component names or None).
+    """
+
+    objective: str
+    Phi: np.ndarray
+    g: np.ndarray
+    twoV: np.ndarray
+    configurations: tuple[str, ...]
+    loads: tuple[str, ...]
+    candidates: tuple[str, ...]
+    rod_indices: np.ndarray
+    components: tuple[str | None, ...]
+    source: str = "<model>"
+
+    @property
+    def n_configurations(self) -> int:
+        return len(self.configurations)
+
+    @property
+    def n_loads(self) -> int:
+        return len(self.loads)
+
+    @property
+    def n_scenarios(self) -> int:
+        return self.n_configurations * self.n_loads
+
+    @property
+    def n_candidates(self) -> int:
+        return len(self.candidates)
+
+    @property
+    def labels(self) -> list[tuple[str, str]]:
+        """(configuration, load) of every scenario, configuration-major (the flat order)."""
+        return [(m, l) for m in self.configurations for l in self.loads]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the arrays of the scenario set."""
+        return int(self.Phi.nbytes + self.g.nbytes + self.twoV.nbytes + self.rod_indices.nbytes)
+
+    @property
+    def memory(self) -> str:
+        """``nbytes`` as a human-readable string (``"1.4 MB"``)."""
+        return human_bytes(self.nbytes)
+
+    def form(self, m: int) -> QuadraticForm:
+        """The :class:`QuadraticForm` of configuration ``m`` (an index)."""
+        return QuadraticForm(self.Phi[m], self.g[m], self.twoV[m])
+
+    def positions(self, rod_ids) -> np.ndarray:
+        """Candidate positions (0-based, into ``candidates``) of the given rod ids."""
+        index = {r: i for i, r in enumerate(self.candidates)}
+        out = []
+        for r in rod_ids:
+            if r not in index:
+                raise PlacementError(f"{self.source}: rod {r!r} is not a candidate for active links")
+            out.append(index[r])
+        return np.array(out, dtype=np.intp)
+
+    def describe(self) -> str:
+        return (f"{self.objective} objective: {self.n_configurations} configuration(s) × "
+                f"{self.n_loads} load set(s), {self.n_candidates} candidate rods, {self.memory}")
+
+
+def human_bytes(n: int) -> str:
+    value = float(n)
+    for unit in ("B", "kB", "MB", "GB"):
+        if value < 1000 or unit == "GB":
+            return f"{value:.0f} {unit}" if unit == "B" else f"{value:.1f} {unit}"
+        value /= 1000
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def candidate_rods(model: Model, candidates=None, exclude=None) -> np.ndarray:
+    """Model indices (ascending) of the candidate rods.
+
+    Default: every rod of kind ``"rod"``; ``candidates``: a list of rod ids; ``exclude``: rod
+    ids removed from either. Unknown or repeated ids raise :class:`ModelError`.
+    """
+    if candidates is None:
+        chosen = model.rods_of_kind("rod")
+    else:
+        ids = list(candidates)
+        _no_repeats(model, ids, "candidates")
+        chosen = np.sort(model.rod_indices(ids))
+    if exclude:
+        ids = list(exclude)
+        _no_repeats(model, ids, "exclude")
+        chosen = np.setdiff1d(chosen, model.rod_indices(ids))
+    if chosen.size == 0:
+        raise PlacementError(f"{model.source}: no candidate rods for active links")
+    return chosen.astype(np.intp)
+
+
+def _no_repeats(model, ids, what):
+    seen = set()
+    for r in ids:
+        if r in seen:
+            raise ModelError(f"{model.source}: rod {r!r} is named twice in {what}")
+        seen.add(r)
+
+
+def configuration_models(model: Model, configurations=None) -> dict[str, Model]:
+    """``{name: Model}`` from ``None`` (the model itself, named ``"m0"``), a sequence of
+    Models or (n_nodes, dim) coordinate arrays (named ``m0, m1, …``) or a mapping of names to
+    either."""
+    if configurations is None:
+        return {"m0": model}
+    if isinstance(configurations, Mapping):
+        items = list(configurations.items())
+    else:
+        items = [(f"m{i}", c) for i, c in enumerate(configurations)]
+    if not items:
+        raise PlacementError(f"{model.source}: no configurations given")
+    out = {}
+    for name, conf in items:
+        if isinstance(conf, Model):
+            if (conf.n_nodes != model.n_nodes or conf.n_rods != model.n_rods
+                    or not np.array_equal(conf.rod_nodes, model.rod_nodes)):
+                raise PlacementError(f"configuration {name!r}: its topology differs from "
+                                     f"{model.source}")
+            out[str(name)] = conf
+        else:
+            try:
+                out[str(name)] = model.with_coords(conf)
+            except ModelError as exc:
+                raise ModelError(f"configuration {name!r}: {exc}") from None
+    return out
+
+
+def load_sets(model: Model, loads=None) -> dict:
+    """``{name: spec}``: a spec is a load-case name, a sequence of them (summed) or a force
+    vector (length N or (n_nodes, dim)). Default: every load case of the model."""
+    if loads is None:
+        loads = list(model.load_names)
+    if not isinstance(loads, Mapping):
+        loads = {name: name for name in loads}
+    if not loads:
+        raise PlacementError(f"{model.source}: the scenario set is empty: no load cases")
+    out = {}
+    for name, spec in loads.items():
+        if isinstance(spec, str):
+            model.load_case(spec)
+        elif _is_case_list(spec):
+            for case in spec:
+                model.load_case(case)
+            spec = tuple(spec)
+        else:
+            spec = np.asarray(spec, dtype=float).reshape(-1)
+            if spec.size != model.n_dofs or not np.all(np.isfinite(spec)):
+                raise ModelError(f"{model.source}: load set {name!r}: needs {model.n_dofs} "
+                                 f"finite numbers, got {spec.size}")
+        out[str(name)] = spec
+    return out
+
+
+def _is_case_list(spec) -> bool:
+    return isinstance(spec, (list, tuple)) and len(spec) > 0 and all(isinstance(s, str) for s in spec)
+
+
+def _force(model: Model, spec) -> np.ndarray:
+    """The force vector of a load-set spec at this configuration (self-weight recomputed)."""
+    if isinstance(spec, str):
+        return model.load_vector(spec)
+    if isinstance(spec, tuple):
+        return np.sum([model.load_vector(case) for case in spec], axis=0)
+    return spec
+
+
+def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: dict,
+                        objective: str):
+    """(Phi, g, twoV) of one configuration (a joblib task: reads its arguments only)."""
+    try:
+        statics = Statics(model)
+        forces = {l: _force(model, spec) for l, spec in loads.items()}
+        form = Influence(statics, candidates, forces).form(objective)
+    except VGTError as exc:
+        raise type(exc)(f"configuration {name!r}: {exc}") from None
+    return form.Phi, form.g, form.twoV
+
+
+def build_scenarios(model: Model, configurations=None, loads=None, objective: str = "energy",
+                    candidates=None, exclude=None, n_jobs=None) -> ScenarioSet:
+    """Precompute the scenario set of ``model`` (see the module docstring).
+
+    ``configurations``: see :func:`configuration_models`; ``loads``: see :func:`load_sets`;
+    ``objective``: ``"energy"``, ``"points"`` or ``"component"``; ``candidates`` /
+    ``exclude``: see :func:`candidate_rods`; ``n_jobs``: joblib workers (default: all cores).
+    A configuration whose K is singular raises
+    :class:`~vgtcore.errors.SingularStructureError` naming it.
+    """
+    if objective not in OBJECTIVES:
+        raise ModelError(f"unknown objective {objective!r} (use {', '.join(OBJECTIVES)})")
+    rods = candidate_rods(model, candidates, exclude)
+    confs = configuration_models(model, configurations)
+    sets = load_sets(model, loads)
+    parts = parallel_map(_configuration_form,
+                         [(name, conf, rods, sets, objective) for name, conf in confs.items()],
+                         n_jobs=n_jobs)
+    Phi = np.stack([p[0] for p in parts])
+    g = np.stack([p[1] for p in parts])
+    twoV = np.stack([p[2] for p in parts])
+    return ScenarioSet(objective=objective, Phi=Phi, g=g, twoV=twoV,
+                       configurations=tuple(confs), loads=tuple(sets),
+                       candidates=tuple(model.rod_ids[i] for i in rods), rod_indices=rods,
+                       components=tuple(model.component[i] for i in rods), source=model.source)

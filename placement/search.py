@@ -1,0 +1,256 @@
+"""Placement search: one problem, several methods, one result type.
+
+A :class:`Problem` asks for u active links among the c candidate rods of a
+:class:`~placement.scenarios.ScenarioSet` that minimize the worst case ``max_s β_s(S)``
+(or the mean) over the scenarios s = (configuration, load set) — the "most unfavorable
+situation" of section 3 of the paper (eq 27 per scenario), optionally with at most k links
+per component. :func:`search` runs one method on it and returns a :class:`SearchResult`:
+
+* ``"ga"`` — genetic algorithm (pygad), :mod:`placement.ga`;
+* ``"exhaustive"`` — every C(c, u) set, :func:`placement.exact.exhaustive`;
+* ``"bnb"`` — certified branch-and-bound, :func:`placement.exact.branch_and_bound`;
+* ``"greedy"``, ``"greedy+swap"``, ``"random"`` — baselines, :mod:`placement.baselines`.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from contextlib import nullcontext
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+
+from .objective import AGGREGATES, Objective
+from .parallel import backend as parallel_backend
+from .scenarios import PlacementError, ScenarioSet
+
+METHODS = ("ga", "exhaustive", "bnb", "greedy", "greedy+swap", "random")
+HISTORY_COLUMNS = ("iteration", "best", "mean", "evaluations")
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """Choose ``u`` links among the candidates of ``scenarios``.
+
+    ``aggregate``: ``"max"`` (worst case over the scenarios) or ``"mean"``;
+    ``max_per_component``: at most this many links in any one component (an int), or a
+    mapping component name → limit (components not named are free); rods in no component
+    are never limited.
+    """
+
+    scenarios: ScenarioSet
+    u: int
+    aggregate: str = "max"
+    max_per_component: int | Mapping[str, int] | None = None
+
+    def __post_init__(self):
+        c, where = self.scenarios.n_candidates, self.scenarios.source
+        if isinstance(self.u, bool) or not isinstance(self.u, (int, np.integer)):
+            raise PlacementError(f"{where}: u must be an integer, got {self.u!r}")
+        if not 1 <= self.u <= c:
+            raise PlacementError(f"{where}: u = {self.u} active links is out of range: "
+                                 f"choose 1 to {c} (the number of candidate rods)")
+        if self.aggregate not in AGGREGATES:
+            raise PlacementError(f"unknown aggregate {self.aggregate!r} (use {', '.join(AGGREGATES)})")
+        if self.scenarios.n_scenarios == 0:
+            raise PlacementError(f"{where}: the scenario set is empty")
+        group, limit = self._quota_arrays()
+        capacity = np.sum(group < 0) + np.sum(np.minimum(limit, np.bincount(group[group >= 0],
+                                                                              minlength=limit.size)))
+        if capacity < self.u:
+            raise PlacementError(f"{where}: max_per_component allows at most {capacity} links, "
+                                 f"fewer than u = {self.u}")
+
+    @property
+    def n_candidates(self) -> int:
+        return self.scenarios.n_candidates
+
+    def objective(self, **options) -> Objective:
+        """A fresh :class:`Objective` (own counters) for this problem."""
+        return Objective(self.scenarios, self.aggregate, **options)
+
+    # -- component quotas --------------------------------------------------------------
+    @cached_property
+    def quota(self) -> tuple[np.ndarray, np.ndarray]:
+        """(group (c,) index of each candidate's limited component or −1, limits (n_groups,))."""
+        return self._quota_arrays()
+
+    def _quota_arrays(self):
+        comps = self.scenarios.components
+        names = [n for n in dict.fromkeys(comps) if n is not None]
+        limits = self.max_per_component
+        if limits is None:
+            limited = {}
+        elif isinstance(limits, Mapping):
+            unknown = sorted(set(limits) - set(names))
+            if unknown:
+                raise PlacementError(f"{self.scenarios.source}: max_per_component names "
+                                     f"unknown component {unknown[0]!r}")
+            limited = {n: int(k) for n, k in limits.items()}
+        else:
+            limited = {n: int(limits) for n in names}
+        if any(k < 0 for k in limited.values()):
+            raise PlacementError("max_per_component limits must not be negative")
+        order = list(limited)
+        group = np.array([order.index(n) if n in limited else -1 for n in comps], dtype=np.intp)
+        return group, np.array([limited[n] for n in order], dtype=np.intp)
+
+    @property
+    def constrained(self) -> bool:
+        return bool(np.any(self.quota[0] >= 0))
+
+    def feasible(self, X) -> np.ndarray:
+        """(P,) whether each placement (P, k) respects ``max_per_component`` (any k ≤ u)."""
+        X = np.asarray(X, dtype=np.intp)
+        group, limit = self.quota
+        if not self.constrained:
+            return np.ones(X.shape[0], dtype=bool)
+        g = group[X]                                                   # (P, k)
+        counts = (g[:, :, None] == np.arange(limit.size)).sum(axis=1)  # (P, n_groups)
+        return np.all(counts <= limit, axis=1)
+
+    def allowed(self, chosen) -> np.ndarray:
+        """Candidate positions that may be added to the partial placement ``chosen``."""
+        chosen = np.asarray(chosen, dtype=np.intp)
+        ok = np.ones(self.n_candidates, dtype=bool)
+        ok[chosen] = False
+        group, limit = self.quota
+        if self.constrained:
+            full = np.flatnonzero(np.bincount(group[chosen][group[chosen] >= 0],
+                                              minlength=limit.size) >= limit)
+            ok &= ~np.isin(group, full)
+        return np.flatnonzero(ok)
+
+    # -- random placements and repair --------------------------------------------------
+    def random_placements(self, n: int, rng) -> np.ndarray:
+        """``n`` uniformly random feasible placements (n, u), rows sorted."""
+        keys = rng.random((n, self.n_candidates))
+        X = np.argsort(keys, axis=1)[:, : self.u]
+        return self.repair(X, rng)
+
+    def repair(self, X, rng) -> np.ndarray:
+        """Rows of X made into valid placements: distinct rods, quotas kept, sorted.
+
+        Genes that repeat an earlier gene of their row or exceed a component's quota are
+        replaced by random allowed candidates (``rng``: numpy Generator or RandomState).
+        """
+        X = np.sort(np.asarray(X, dtype=np.intp), axis=1)
+        bad = np.any(X[:, 1:] == X[:, :-1], axis=1) | ~self.feasible(X)
+        for p in np.flatnonzero(bad):
+            X[p] = self._repair_row(X[p], rng)
+        return np.sort(X, axis=1)
+
+    def _repair_row(self, row, rng) -> np.ndarray:
+        kept: list[int] = []
+        for gene in row:
+            if gene in self.allowed(kept):
+                kept.append(int(gene))
+        while len(kept) < self.u:
+            pool = self.allowed(kept)
+            kept.append(int(pool[random_integers(rng, pool.size)]))
+        return np.array(kept, dtype=np.intp)
+
+
+def random_integers(rng, n: int, size=None):
+    """Random integers in [0, n) from a numpy Generator or a legacy RandomState."""
+    return rng.integers(n, size=size) if hasattr(rng, "integers") else rng.randint(n, size=size)
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of one placement search.
+
+    ``links``: rod ids of the chosen set, sorted; ``positions``: their candidate positions
+    (ascending); ``objective``: the aggregate value; ``per_scenario``: DataFrame of β indexed
+    by (configuration, load); ``worst``: the arg-worst (configuration, load);
+    ``evaluations``: placements evaluated on all scenarios; ``scenario_evaluations``:
+    placement × scenario pairs; ``seconds``: wall time; ``history``: DataFrame with
+    columns iteration, best, mean, evaluations (plus method-specific ones); ``info``:
+    method-specific facts (nodes explored for bnb, stop reason for ga, ...).
+    """
+
+    method: str
+    u: int
+    links: tuple[str, ...]
+    positions: np.ndarray
+    objective: float
+    per_scenario: pd.DataFrame
+    worst: tuple[str, str]
+    evaluations: int
+    scenario_evaluations: int
+    seconds: float
+    history: pd.DataFrame
+    info: dict = field(default_factory=dict)
+    success: bool = True
+    message: str = ""
+
+    def per_scenario_dict(self) -> dict[tuple[str, str], float]:
+        """``{(configuration, load): β}``."""
+        return {key: float(v) for key, v in self.per_scenario["beta"].items()}
+
+
+def make_result(problem: Problem, method: str, positions, objective: Objective, started: float,
+                history, info: dict | None = None, message: str = "") -> SearchResult:
+    """Assemble a :class:`SearchResult` for ``positions``; counts come from ``objective``.
+
+    The per-scenario values are recomputed here (not counted as search evaluations).
+    """
+    sc = problem.scenarios
+    positions = np.sort(np.asarray(positions, dtype=np.intp))
+    report = Objective(sc, problem.aggregate).evaluate(positions[None, :], per_scenario=True)
+    beta = report.beta[0]
+    index = pd.MultiIndex.from_product([sc.configurations, sc.loads], names=["configuration", "load"])
+    per = pd.DataFrame({"beta": beta.ravel()}, index=index)
+    worst = sc.labels[int(report.worst[0])]
+    return SearchResult(method=method, u=problem.u,
+                        links=tuple(sorted(sc.candidates[i] for i in positions)),
+                        positions=positions, objective=float(report.values[0]),
+                        per_scenario=per, worst=worst, evaluations=objective.evaluations,
+                        scenario_evaluations=objective.scenario_evaluations,
+                        seconds=time.perf_counter() - started, history=history_frame(history),
+                        info=dict(info or {}), message=message)
+
+
+def history_frame(rows) -> pd.DataFrame:
+    """History rows (dicts or tuples in HISTORY_COLUMNS order) as a DataFrame."""
+    if isinstance(rows, pd.DataFrame):
+        return rows.reset_index(drop=True)
+    rows = list(rows)
+    if rows and isinstance(rows[0], dict):
+        return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=list(HISTORY_COLUMNS))
+
+
+def _method_table() -> dict:
+    from . import baselines, exact, ga
+    return {"ga": ga.run_ga, "exhaustive": exact.exhaustive, "bnb": exact.branch_and_bound,
+            "greedy": baselines.greedy, "greedy+swap": baselines.greedy_swap,
+            "random": baselines.random_search}
+
+
+def search(problem: Problem, method: str = "ga", seed=None, n_jobs=None, backend: str | None = None,
+           scheduler: str | None = None, **options) -> SearchResult:
+    """Run ``method`` on ``problem`` and return its :class:`SearchResult`.
+
+    ``seed`` makes random methods reproducible (int or ``numpy.random.SeedSequence``);
+    ``n_jobs`` joblib workers where the method splits work (default: every core);
+    ``backend``/``scheduler``: see :func:`placement.parallel.backend` (default: the active
+    joblib configuration); ``options``: the method's keyword options.
+    Results never depend on ``n_jobs`` or the backend.
+    """
+    table = _method_table()
+    if method not in table:
+        raise PlacementError(f"unknown search method {method!r} (use {', '.join(METHODS)})")
+    func = table[method]
+    allowed = [p for p in inspect.signature(func).parameters if p not in ("problem", "seed", "n_jobs")]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise PlacementError(f"method {method!r}: unknown option {unknown[0]!r} "
+                             f"(options: {', '.join(allowed) or 'none'})")
+    context = parallel_backend(backend, scheduler) if backend or scheduler else nullcontext()
+    with context:
+        return func(problem, seed=seed, n_jobs=n_jobs, **options)

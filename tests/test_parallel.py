@@ -1,0 +1,74 @@
+"""Results never depend on n_jobs or on the joblib backend (loky, threading, dask)."""
+
+import numpy as np
+import pytest
+from trusses import warren
+
+from placement import parallel
+from placement.scenarios import PlacementError, build_scenarios
+from placement.search import Problem, search
+
+
+def configurations(model, n=4, seed=0):
+    rng = np.random.default_rng(seed)
+    return [model.coords + 0.005 * rng.uniform(-1, 1, model.coords.shape) for _ in range(n)]
+
+
+@pytest.fixture(scope="module")
+def model():
+    return warren(bays=4)
+
+
+def run_all(model, n_jobs, backend=None, scheduler=None):
+    """Precompute and three parallel methods under one setting; a tuple to compare."""
+    with parallel.backend(backend, scheduler) if backend else parallel.backend("loky"):
+        sc = build_scenarios(model, configurations(model), n_jobs=n_jobs)
+    problem = Problem(sc, 3)
+    kw = dict(n_jobs=n_jobs, backend=backend, scheduler=scheduler)
+    ex = search(problem, "exhaustive", block=100, **kw)
+    ga = search(problem, "ga", seed=11, starts=3, population=16, generations=10, **kw)
+    return sc, ex, ga
+
+
+def same(a, b):
+    sa, ea, ga = a
+    sb, eb, gb = b
+    assert np.array_equal(sa.Phi, sb.Phi) and np.array_equal(sa.g, sb.g)
+    assert np.array_equal(sa.twoV, sb.twoV)
+    for x, y in ((ea, eb), (ga, gb)):
+        assert x.links == y.links and x.objective == y.objective
+        assert x.evaluations == y.evaluations
+        assert x.history.equals(y.history)
+    assert ga.info["best_per_start"] == gb.info["best_per_start"]
+
+
+def test_n_jobs_and_threading_do_not_change_results(model):
+    serial = run_all(model, 1)
+    assert serial[1].info["blocks"] > 2 and serial[2].info["starts"] == 3
+    same(serial, run_all(model, 2))
+    same(serial, run_all(model, 2, backend="threading"))
+
+
+def test_dask_cluster_gives_the_serial_result(model):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        before = cluster.scheduler.transition_counter
+        result = run_all(model, 2, backend="dask", scheduler=cluster.scheduler_address)
+        assert cluster.scheduler.transition_counter > before + 20     # tasks ran on the cluster
+    same(run_all(model, 1), result)
+
+
+def test_effective_jobs_and_backend_errors():
+    assert parallel.effective_jobs(None, 1) == 1
+    assert parallel.effective_jobs(-1, 100) == parallel.joblib.cpu_count()
+    assert parallel.effective_jobs(8, 3) == 3
+    with pytest.raises(PlacementError, match="n_jobs"):
+        parallel.effective_jobs(0, 5)
+    with pytest.raises(PlacementError, match="unknown parallel backend"):
+        with parallel.backend("mpi"):
+            pass
+    with pytest.raises(PlacementError, match="needs the dask backend"):
+        with parallel.backend("loky", "tcp://127.0.0.1:8786"):
+            pass
+    assert parallel.parallel_map(divmod, [(7, 2), (9, 4)], n_jobs=1) == [(3, 1), (2, 1)]

@@ -1,0 +1,205 @@
+"""Placement search: every method against exhaustive enumeration, GA repair and resume."""
+
+import math
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+import pytest
+from trusses import warren
+
+from vgtcore import load_model
+from vgtcore.position import solve_direct
+from vgtcore.reduced import ReducedPair
+from placement.exact import PoolBound, weakest_pool_order
+from placement.ga import GAState, GeneticSearch, evaluation_budget
+from placement.scenarios import PlacementError, build_scenarios
+from placement.search import METHODS, Problem, search
+
+MODELS = Path(__file__).resolve().parents[1] / "studies" / "models"
+SMALL_GA = dict(population=40, generations=80, stall=30)
+
+
+@pytest.fixture(scope="module")
+def warren8():
+    model = load_model(MODELS / "warren8.toml")
+    return {obj: build_scenarios(model, objective=obj, n_jobs=1) for obj in ("energy", "points")}
+
+
+def vgt_configurations():
+    """12 configurations of vgt4: the direct problem on the reduced model (nominal, each
+    actuator at its min and max stroke, and three combinations), then the full model placed."""
+    full = load_model(MODELS / "vgt4.toml")
+    reduced = load_model(MODELS / "vgt4_reduced.toml")
+    pair = ReducedPair(full, reduced)
+    acts = [reduced.rod_ids[i] for i in reduced.rods_of_kind("actuator")]
+    ends = {a: (reduced.min_length[reduced.rod_index(a)], reduced.max_length[reduced.rod_index(a)])
+            for a in acts}
+    settings = {"nominal": {}}
+    for a in acts:
+        settings[f"{a}_min"] = {a: ends[a][0]}
+        settings[f"{a}_max"] = {a: ends[a][1]}
+    settings["all_min"] = {a: ends[a][0] for a in acts}
+    settings["a12_max_a34_min"] = {a: ends[a][0 if a in ("a3", "a4") else 1] for a in acts}
+    settings["a12_min_a34_max"] = {a: ends[a][1 if a in ("a3", "a4") else 0] for a in acts}
+    return full, {name: pair.place(solve_direct(reduced, s).x).model for name, s in settings.items()}
+
+
+@pytest.mark.parametrize("objective", ["energy", "points"])
+@pytest.mark.parametrize("u", [2, 3])
+def test_warren8_ga_and_bnb_agree_with_exhaustive(warren8, objective, u):
+    problem = Problem(warren8[objective], u)
+    best = search(problem, "exhaustive", n_jobs=1)
+    assert best.evaluations == math.comb(33, u)
+    for method, options in (("bnb", {}), ("ga", SMALL_GA)):
+        r = search(problem, method, seed=3, n_jobs=1, **options)
+        assert abs(r.objective - best.objective) <= 1e-12
+        # the reported links have the reported value
+        np.testing.assert_allclose(r.per_scenario["beta"].max(), r.objective, rtol=1e-14)
+    greedy = search(problem, "greedy")
+    swap = search(problem, "greedy+swap")
+    assert greedy.objective >= best.objective - 1e-12
+    assert best.objective - 1e-12 <= swap.objective <= greedy.objective
+
+
+def test_greedy_swap_ends_in_a_swap_local_optimum(warren8):
+    problem = Problem(warren8["energy"], 3)
+    r = search(problem, "greedy+swap")
+    obj = problem.objective()
+    S = set(r.positions.tolist())
+    swaps = [sorted((S - {i}) | {j}) for i in S for j in range(33) if j not in S]
+    assert obj(np.array(swaps)).min() >= r.objective
+    assert r.history["best"].is_monotonic_decreasing
+
+
+def test_mean_aggregate(warren8):
+    problem = Problem(warren8["energy"], 2, aggregate="mean")
+    best = search(problem, "exhaustive", n_jobs=1)
+    assert abs(search(problem, "bnb").objective - best.objective) <= 1e-12
+    np.testing.assert_allclose(best.per_scenario["beta"].mean(), best.objective, rtol=1e-14)
+    X = np.array(list(combinations(range(33), 2)))
+    assert best.objective == pytest.approx(problem.objective()(X).min(), rel=1e-14)
+
+
+def test_pool_bound_is_beta_of_the_union(warren8):
+    for objective in ("energy", "points"):
+        problem = Problem(warren8[objective], 3)
+        order = weakest_pool_order(problem)
+        assert sorted(order.tolist()) == list(range(33))
+        bound = PoolBound(problem, order)
+        rng = np.random.default_rng(0)
+        obj = problem.objective()
+        for k in (1, 2, 3):
+            nodes = np.sort(np.array([rng.choice(30, k, replace=False) for _ in range(8)]), axis=1)
+            union = [np.r_[nodes[i], nodes[i, -1] + 1 + np.arange(32 - nodes[i, -1])]
+                     for i in range(8)]
+            ref = [obj.value(np.sort(order[s])) for s in union]
+            np.testing.assert_allclose(bound(nodes), ref, rtol=1e-10, atol=1e-13)
+        np.testing.assert_allclose(bound.root(), obj.value(np.arange(33)), atol=1e-13)
+
+
+def test_ga_never_evaluates_a_placement_with_a_repeated_rod(warren8):
+    batches = []
+    problem = Problem(warren8["points"], 4)
+    search(problem, "ga", seed=1, on_batch=batches.append, **SMALL_GA)
+    X = np.vstack(batches)
+    assert X.shape[0] > 500
+    assert np.all(np.diff(X, axis=1) > 0)             # sorted rows of distinct rods
+    assert X.min() >= 0 and X.max() < 33
+
+
+def test_quota_per_component_is_respected_everywhere():
+    model = warren(bays=4, components=True)           # components c1, c2
+    sc = build_scenarios(model, n_jobs=1)
+    problem = Problem(sc, 3, max_per_component=2)
+    comps = np.array(sc.components)
+    X = np.array(list(combinations(range(sc.n_candidates), 3)))
+    ok = np.array([max(np.sum(comps[x] == "c1"), np.sum(comps[x] == "c2")) <= 2 for x in X])
+    assert np.array_equal(problem.feasible(X), ok)
+    brute = problem.objective()(X[ok]).min()
+    batches = []
+    for method, options in (("exhaustive", {}), ("bnb", {}), ("ga", dict(SMALL_GA, on_batch=batches.append)),
+                            ("greedy+swap", {}), ("random", {"samples": 2000})):
+        r = search(problem, method, seed=0, n_jobs=1, **options)
+        assert problem.feasible(r.positions[None, :])[0]
+        if method in ("exhaustive", "bnb", "ga"):
+            assert abs(r.objective - brute) <= 1e-12
+    assert np.all(problem.feasible(np.vstack(batches)))
+    repaired = problem.repair(np.array([[0, 0, 0], [1, 2, 1]]), np.random.default_rng(0))
+    assert np.all(np.diff(repaired, axis=1) > 0) and np.all(problem.feasible(repaired))
+    with pytest.raises(PlacementError, match="at most"):
+        Problem(sc, 3, max_per_component=1)
+    with pytest.raises(PlacementError, match="unknown component"):
+        Problem(sc, 3, max_per_component={"c9": 1})
+
+
+def test_ga_is_reproducible_and_resumes_value_for_value(warren8, tmp_path):
+    problem = Problem(warren8["energy"], 3)
+    opts = dict(population=20, generations=14, stall=None)
+    whole = GeneticSearch(problem, **opts).run(7)
+    assert whole.generation == 14 and whole.done
+    driver = GeneticSearch(problem, **opts)
+    state = driver.advance(driver.start(7), 5)
+    assert state.generation == 5 and not state.done
+    np.savez(tmp_path / "ckpt.npz", **state.to_arrays())
+    with np.load(tmp_path / "ckpt.npz") as data:
+        loaded = GAState.from_arrays(dict(data))
+    resumed = GeneticSearch(problem, **opts).advance(loaded)          # a new driver, new pygad
+    got = resumed.to_arrays()
+    for key, value in whole.to_arrays().items():
+        assert np.array_equal(got[key], value, equal_nan=value.dtype.kind == "f"), key
+    again = search(problem, "ga", seed=7, **opts)
+    assert again.objective == search(problem, "ga", seed=7, **opts).objective
+    assert list(again.history.columns[:5]) == ["start", "iteration", "best", "mean", "evaluations"]
+    assert again.history["best"].is_monotonic_decreasing
+
+
+def test_ga_stop_criteria(warren8):
+    problem = Problem(warren8["energy"], 2)
+    optimum = search(problem, "exhaustive", n_jobs=1).objective
+    hit = GeneticSearch(problem, population=20, generations=200, target=optimum).run(0)
+    assert hit.best_value <= optimum and "target" in hit.message
+    stall = GeneticSearch(problem, population=20, generations=500, stall=5).run(0)
+    assert "no improvement in 5" in stall.message and stall.generation < 500
+    assert np.all(stall.history[-5:, 1] == stall.history[-6, 1])
+
+
+def test_random_baseline_and_bad_requests(warren8):
+    problem = Problem(warren8["energy"], 2)
+    a = search(problem, "random", seed=5)
+    assert a.evaluations == evaluation_budget()
+    assert a.objective == search(problem, "random", seed=5).objective
+    assert a.objective >= search(problem, "exhaustive", n_jobs=1).objective - 1e-12
+    for u in (0, 34):
+        with pytest.raises(PlacementError, match="out of range"):
+            Problem(warren8["energy"], u)
+    with pytest.raises(PlacementError, match="unknown search method"):
+        search(problem, "anneal")
+    with pytest.raises(PlacementError, match="unknown option 'generation'"):
+        search(problem, "ga", generation=3)
+    with pytest.raises(PlacementError, match="exceeds the limit"):
+        search(Problem(warren8["energy"], 3), "exhaustive", limit=1000)
+    assert set(METHODS) == {"ga", "exhaustive", "bnb", "greedy", "greedy+swap", "random"}
+
+
+@pytest.fixture(scope="module")
+def vgt_problem():
+    full, configs = vgt_configurations()
+    sc = build_scenarios(full, configs, objective="energy", n_jobs=1)
+    assert sc.n_configurations >= 10 and sc.n_loads >= 3 and sc.n_candidates == 93
+    return Problem(sc, 4)
+
+
+def test_vgt4_bnb_certifies_the_exhaustive_optimum(vgt_problem):
+    best = search(vgt_problem, "exhaustive", n_jobs=2)
+    bnb = search(vgt_problem, "bnb")
+    assert bnb.links == best.links
+    assert abs(bnb.objective - best.objective) <= 1e-12
+    assert bnb.info["leaves"] < math.comb(93, 4) / 4                # the bound prunes
+    # ga: 3 starts each, most seeds find the optimum with < 1% of the C(93, 4) sets
+    found = 0
+    for seed in range(4):
+        r = search(vgt_problem, "ga", seed=seed, n_jobs=1, starts=3)
+        assert r.evaluations < 0.01 * math.comb(93, 4)
+        found += abs(r.objective - best.objective) <= 1e-12
+    assert found >= 3
