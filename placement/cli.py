@@ -18,6 +18,9 @@ from vgtcore.errors import VGTError
 #: the modules that contribute subcommands, in the order they appear in ``vgt --help``
 COMMAND_MODULES = (
     "placement.cli_core",
+    "placement.cli_position",
+    "placement.cli_place",
+    "placement.cli_search",
 )
 
 
