@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 
 from vgtcore.errors import VGTError
@@ -75,6 +76,9 @@ def main(argv=None) -> int:
     except VGTError as exc:
         print(f"vgt: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (e.g. `vgt ... | head`): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"vgt: error: {where}{exc.strerror or exc}", file=sys.stderr)
