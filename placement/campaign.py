@@ -48,8 +48,7 @@ from vgtcore.reduced import ReducedPair
 from vgtcore.statics import Statics
 
 from . import parallel
-from .baselines import exchange
-from .ga import GAState, GeneticSearch
+from .ga import GAState, GeneticSearch, finish_starts, seed_sequence
 from .objective import Objective
 from .outputs import input_hashes, prepare_output, write_csv, write_json
 from .scenarios import ScenarioSet, build_scenarios
@@ -304,9 +303,7 @@ def run_ga_checkpointed(problem: Problem, seed, options: dict, ckpt, name: str,
     starts = int(opts.pop("starts", 1))
     polish = bool(opts.pop("polish", True))
     generations = GeneticSearch(problem, **opts).generations   # validates the options
-    seq = (np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key)  # a fresh copy:
-           if isinstance(seed, np.random.SeedSequence)                     # spawn() counts
-           else np.random.SeedSequence(seed))
+    seq = seed_sequence(seed)
     tasks = [(problem, opts, child, ckpt, f"{name}_s{k}", every)
              for k, child in enumerate(seq.spawn(starts))]
     if parallel.effective_jobs(n_jobs, starts) > 1:
@@ -316,28 +313,10 @@ def run_ga_checkpointed(problem: Problem, seed, options: dict, ckpt, name: str,
     else:
         with _optional(bar, starts * generations, f"GA u={problem.u}") as progress:
             runs = [_ga_start(*task, progress=progress) for task in tasks]
-    states = [state for state, _ in runs]
-    values = [s.best_value for s in states]
-    winner = states[int(np.argmin(values))]
-    objective = problem.objective()
-    objective.evaluations = sum(s.evaluations for s in states)
-    objective.scenario_evaluations = sum(s.scenario_evaluations for s in states)
-    frames = []
-    for k, (s, worst) in enumerate(runs):
-        frame = s.history_frame().rename(columns={"generation": "iteration"})
-        frame.insert(0, "start", k)
-        frame["worst_scenario"] = worst[:, 0].astype(int)
-        frame["worst_beta"] = worst[:, 1]
-        frames.append(frame)
-    best, value = winner.best, winner.best_value
-    if polish:
-        best, value, _ = exchange(problem, objective, best, value)
-    info = {"starts": starts, "best_per_start": values,
-            "generations": [s.generation for s in states], "stop": [s.message for s in states],
-            "ga_objective": winner.best_value, "polish_gain": winner.best_value - value,
-            "seed_entropy": seq.entropy}
-    return make_result(problem, "ga", best, objective, started,
-                       pd.concat(frames, ignore_index=True), info=info)
+    histories = [s.history_frame().rename(columns={"generation": "iteration"})
+                 .assign(worst_scenario=worst[:, 0].astype(int), worst_beta=worst[:, 1])
+                 for s, worst in runs]
+    return finish_starts(problem, [s for s, _ in runs], seq, started, polish, histories)
 
 
 def _ga_start(problem: Problem, options: dict, seed, ckpt, file: str, every: int,

@@ -2,7 +2,7 @@
 
 A chromosome is u distinct candidate positions, kept sorted (a canonical set). pygad does
 parent selection (tournament) and crossover (uniform by default); mutation is ours: each
-gene is replaced with probability ``mutation`` by a random candidate, then every row is
+gene is replaced with probability ``mutation`` by another candidate, then every row is
 *repaired* — a gene that repeats an earlier one or exceeds a component quota is replaced by
 a random allowed candidate — so no evaluated placement ever repeats a rod (pygad's
 ``allow_duplicate_genes=False`` is not a guarantee). The whole population is one batched
@@ -10,12 +10,43 @@ objective call (``fitness_batch_size`` = population; fitness = −max_s β_s, eq
 ``elitism`` placements survive each generation. The run stops after ``generations``, after
 ``stall`` generations without improvement, or when the objective reaches ``target``.
 
+What the GA knows about the structure: the *single-link profile*, ``1 − β_s({j})`` of every
+candidate j in every scenario s (eq 27 with one link: ``g_{s,j}² / (Φ_jj 2V_s)`` for the
+energy objective), evaluated once per start (c one-link placements, counted in
+``evaluations``). Two candidates with close profiles correct the same scenarios by about the
+same amounts — in a truss they are neighbours (the next chord panel, the next leg of the
+same line) — so the profile gives
+
+* *neighbour moves*: ``neighbours`` (k) nearest candidates of each one (Euclidean distance of
+  the profiles). A mutated gene becomes one of its k neighbours with probability ``local``,
+  otherwise a candidate drawn at random;
+* *biased draws*: the random candidates (initial population and mutation) are drawn with
+  probability ∝ (mean profile)^``bias``, mixed with ``UNIFORM_SHARE`` of uniform draws so
+  that every candidate stays reachable (``bias=0``: uniform);
+* *neighbour descent* (``descent``): whenever a generation improves the best placement, a
+  best-improvement exchange over the u·k neighbour moves (one gene for one of its
+  neighbours) runs from it until no move improves, and the result takes its place in the
+  population. A full exchange costs u·(c − u) evaluations per sweep, this one u·k.
+
+Why these defaults (``DEFAULTS``; measured by ``studies/benchmarks/ga_vgt_seeds.py`` and
+``large_placement.py``): on vgt4 (93 candidates, u = 4, 36 scenarios) the second-best set
+is 6e-9 worse than the optimum and two swaps away from it (c2_t6 → c2_t7, c3_t4 → c3_t3,
+each a neighbour move), so the plain GA (no neighbour moves, ``stall`` 40) stopped there in
+9 of 20 seeds; with neighbour moves one start finds the optimum in 19 of 20 seeds (97 of
+seeds 0-99) with a median of 3.8k evaluations (0.13 % of C(93, 4)). In the tuning runs
+(100 seeds, ``bias`` 0) ``neighbours`` 8 found it in 92 seeds, 6 in 90 and 12 in 74, and
+``stall`` 60 rather than 40 gained a few seeds (92 → 96) for ~20 % more evaluations. ``bias`` 2 matters when most candidates hardly correct
+anything: on the 1513-rod mast (u = 8) the median gap to the best value found after 10k
+evaluations is 2.6e-3 with ``bias`` 2, 2.8e-2 with ``bias`` 0 and 1.4e-2 for the plain GA;
+on vgt4 it changes the success rate by less than the seed-to-seed noise.
+
 Checkpoint/resume: everything a run needs is in :class:`GAState` — population, fitness,
 generation, both pygad generator states (numpy ``RandomState`` and Python ``random``), the
 best set, the stall count and the history — as plain arrays (:meth:`GAState.to_arrays`).
-:meth:`GeneticSearch.advance` builds a fresh ``pygad.GA`` from a state, restores the
-generators and runs on, so stopping after G generations and continuing from the saved state
-gives exactly the uninterrupted run. Nothing relies on pickling pygad objects.
+The profile, neighbour table and draw weights are recomputed from the problem (they are
+deterministic). :meth:`GeneticSearch.advance` builds a fresh ``pygad.GA`` from a state,
+restores the generators and runs on, so stopping after G generations and continuing from the
+saved state gives exactly the uninterrupted run. Nothing relies on pickling pygad objects.
 
 :func:`run_ga` is the ``"ga"`` method of :func:`placement.search.search`: optionally several
 starts in parallel (seeds from ``SeedSequence(seed).spawn(starts)``) and an exchange polish of
@@ -38,16 +69,59 @@ from .scenarios import PlacementError
 from .search import Problem, SearchResult, make_result, random_integers
 
 DEFAULTS = {"population": 60, "generations": 150, "parents": None, "elitism": 2,
-            "tournament": 3, "crossover": "uniform", "mutation": None, "stall": 40,
-            "target": None}
+            "tournament": 3, "crossover": "uniform", "mutation": None, "stall": 60,
+            "target": None, "neighbours": 8, "local": 0.5, "bias": 2.0, "descent": True}
+#: share of the biased random draws that are uniform over all candidates
+UNIFORM_SHARE = 0.1
+#: rows of the profile distance matrix computed at a time (memory bound of the neighbour table)
+DISTANCE_BLOCK = 1024
 CROSSOVERS = ("uniform", "single_point", "two_points", "scattered")
 _HISTORY = ("generation", "best", "mean", "evaluations")
 
 
 def evaluation_budget(population: int = DEFAULTS["population"],
                       generations: int = DEFAULTS["generations"]) -> int:
-    """Largest number of placements one GA start evaluates: population × (generations + 1)."""
+    """Placements the generations of one GA start evaluate at most: population ×
+    (generations + 1). The single-link profile adds c evaluations and every neighbour
+    descent at most u·k per sweep (both counted in the result's ``evaluations``)."""
     return int(population) * (int(generations) + 1)
+
+
+def single_link_profile(objective) -> np.ndarray:
+    """``1 − β_s({j})`` (c, n_scenarios) of every candidate j alone (eq 27 with u = 1).
+
+    ``objective``: an :class:`~placement.objective.Objective`; its counters grow by c.
+    """
+    c = objective.n_candidates
+    beta = objective.beta(np.arange(c, dtype=np.intp)[:, None])
+    return 1.0 - beta.reshape(c, -1)
+
+
+def nearest_candidates(profile: np.ndarray, k: int) -> np.ndarray:
+    """(c, k): the k candidates whose profiles are nearest (Euclidean) to each one's, nearest
+    first, ties to the lower position; a candidate is never its own neighbour."""
+    c = profile.shape[0]
+    sq = np.einsum("ij,ij->i", profile, profile)
+    out = np.empty((c, k), dtype=np.intp)
+    for start in range(0, c, DISTANCE_BLOCK):
+        rows = np.arange(start, min(start + DISTANCE_BLOCK, c))
+        D = sq[rows, None] + sq[None, :] - 2.0 * profile[rows] @ profile.T
+        D[np.arange(rows.size), rows] = np.inf
+        out[rows] = np.argsort(D, axis=1, kind="stable")[:, :k]
+    return out
+
+
+def draw_weights(profile: np.ndarray, bias: float) -> np.ndarray | None:
+    """Probabilities (c,) of the random draws: ∝ (mean profile)^bias, with
+    ``UNIFORM_SHARE`` spread uniformly; None (uniform) when ``bias`` is 0 or no candidate
+    corrects anything."""
+    if bias == 0:
+        return None
+    w = np.maximum(profile.mean(axis=1), 0.0) ** bias
+    total = w.sum()
+    if not total > 0:
+        return None
+    return (1.0 - UNIFORM_SHARE) * w / total + UNIFORM_SHARE / w.size
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,44 +198,44 @@ class GeneticSearch:
     Options (see the module docstring): ``population``, ``generations``, ``parents``
     (mating pool, default population/2), ``elitism``, ``tournament`` (K), ``crossover``
     (a pygad name: uniform, single_point, two_points, scattered), ``mutation`` (per-gene
-    probability, default 1/u), ``stall``, ``target``; ``on_batch``: called with every
-    evaluated batch (P, u) of placements (for tests and logging).
+    probability, default 1/u), ``stall``, ``target``, ``neighbours`` (k, 0: no neighbour
+    moves), ``local`` (share of mutations that are neighbour moves), ``bias`` (exponent of
+    the draw weights, 0: uniform), ``descent`` (neighbour descent of every new best);
+    ``on_batch``: called with every evaluated batch (P, u) of placements (for tests and
+    logging; the single-link profile is not a batch of placements).
     """
 
     def __init__(self, problem: Problem, population=DEFAULTS["population"],
                  generations=DEFAULTS["generations"], parents=DEFAULTS["parents"],
                  elitism=DEFAULTS["elitism"], tournament=DEFAULTS["tournament"],
                  crossover=DEFAULTS["crossover"], mutation=DEFAULTS["mutation"],
-                 stall=DEFAULTS["stall"], target=DEFAULTS["target"], on_batch=None):
+                 stall=DEFAULTS["stall"], target=DEFAULTS["target"],
+                 neighbours=DEFAULTS["neighbours"], local=DEFAULTS["local"],
+                 bias=DEFAULTS["bias"], descent=DEFAULTS["descent"], on_batch=None):
         self.problem = problem
-        self.population = _positive(population, "population", 2)
-        self.generations = _positive(generations, "generations", 0)
-        self.parents = _positive(self.population // 2 if parents is None else parents, "parents", 1)
-        self.elitism = _positive(elitism, "elitism", 0)
-        self.tournament = _positive(tournament, "tournament", 1)
-        self.stall = None if stall is None else _positive(stall, "stall", 1)
-        self.target = None if target is None else float(target)
-        self.mutation = 1.0 / problem.u if mutation is None else float(mutation)
-        if crossover not in CROSSOVERS:
-            raise PlacementError(f"unknown crossover {crossover!r} (use {', '.join(CROSSOVERS)})")
-        if not 0.0 <= self.mutation <= 1.0:
-            raise PlacementError(f"mutation probability must lie in [0, 1], got {mutation!r}")
-        if self.parents > self.population or self.elitism >= self.population:
-            raise PlacementError(f"parents ({self.parents}) and elitism ({self.elitism}) must be "
-                                 f"smaller than the population ({self.population})")
-        self.crossover = crossover
+        settings = _settings(problem, population=population, generations=generations,
+                             parents=parents, elitism=elitism, tournament=tournament,
+                             crossover=crossover, mutation=mutation, stall=stall, target=target,
+                             neighbours=neighbours, local=local, bias=bias, descent=descent)
+        for name, value in settings.items():
+            setattr(self, name, value)
         self.on_batch = on_batch
         self.objective = problem.objective()
+        moves = self.k > 0 and (self.local > 0 or self.descent)
+        profile = single_link_profile(self.objective) if moves or self.bias > 0 else None
+        self.table = nearest_candidates(profile, self.k) if moves else None
+        self.weights = draw_weights(profile, self.bias) if profile is not None else None
 
     # -- runs ----------------------------------------------------------------------------
     def start(self, seed) -> GAState:
         """Generation 0: a random feasible population (evaluated) and fresh generators."""
         seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         rng = np.random.default_rng(seq)
-        population = self.problem.random_placements(self.population, rng)
+        population = self._random_placements(rng)
         seed32 = int(rng.integers(2**32))
         fitness = -self._evaluate(population)
         best = int(np.argmax(fitness))
+        population[best], fitness[best] = self._descend(population[best], fitness[best])
         state = GAState(generation=0, population=population, fitness=fitness,
                         numpy_state=np.random.RandomState(seed32).get_state(legacy=False),
                         python_state=random.Random(seed32).getstate(),
@@ -203,6 +277,48 @@ class GeneticSearch:
         return self.advance(self.start(seed))
 
     # -- pieces --------------------------------------------------------------------------
+    def _random_placements(self, rng) -> np.ndarray:
+        """The initial population: feasible placements, drawn with ``self.weights``
+        (weighted sampling without replacement: the u largest keys log(U)/w)."""
+        if self.weights is None:
+            return self.problem.random_placements(self.population, rng)
+        keys = np.log(rng.random((self.population, self.weights.size))) / self.weights
+        return self.problem.repair(np.argsort(-keys, axis=1)[:, : self.problem.u], rng)
+
+    def _replacements(self, genes: np.ndarray, rng) -> np.ndarray:
+        """New values for the mutated ``genes``: a neighbour with probability ``local``,
+        else a random draw (``rng``: pygad's RandomState)."""
+        n = genes.size
+        if self.weights is None:
+            new = random_integers(rng, self.problem.n_candidates, size=n)
+        else:
+            new = rng.choice(self.weights.size, size=n, p=self.weights)
+        if self.table is not None and self.local > 0:
+            near = rng.random(n) < self.local
+            new = np.where(near, self.table[genes, random_integers(rng, self.k, size=n)], new)
+        return new
+
+    def _descend(self, S: np.ndarray, fitness: float) -> tuple[np.ndarray, float]:
+        """Neighbour descent from S (fitness = −objective); (S, fitness) unchanged when off."""
+        if not self.descent or self.table is None:
+            return S, fitness
+        S, value = np.asarray(S, dtype=np.intp), -float(fitness)
+        u = S.size
+        while True:
+            X = np.repeat(S[None, :], u * self.k, axis=0)
+            X[np.arange(u * self.k), np.repeat(np.arange(u), self.k)] = self.table[S].ravel()
+            X = np.sort(X, axis=1)
+            X = np.unique(X[np.all(np.diff(X, axis=1) > 0, axis=1) & self.problem.feasible(X)],
+                          axis=0)
+            if X.shape[0] == 0:
+                break
+            values = self._evaluate(X)
+            k = int(np.argmin(values))
+            if not values[k] < value:
+                break
+            S, value = X[k], float(values[k])
+        return S, -value
+
     def _evaluate(self, X: np.ndarray) -> np.ndarray:
         if self.on_batch is not None:
             self.on_batch(X.copy())
@@ -238,7 +354,7 @@ class _Run:
         rng = ga.numpy_random_generator
         X = np.asarray(offspring, dtype=np.intp).copy()
         hit = rng.random(X.shape) < self.search.mutation
-        X[hit] = random_integers(rng, self.search.problem.n_candidates, size=int(hit.sum()))
+        X[hit] = self.search._replacements(X[hit], rng)
         return self.search.problem.repair(X, rng)
 
     def on_generation(self, ga):
@@ -247,6 +363,9 @@ class _Run:
         fitness = np.asarray(ga.last_generation_fitness, dtype=float).copy()
         k = int(np.argmax(fitness))
         better = -fitness[k] < s.best_value
+        if better:
+            population[k], fitness[k] = search._descend(population[k], fitness[k])
+            ga.population[k], ga.last_generation_fitness[k] = population[k], fitness[k]
         best = population[k].copy() if better else s.best
         best_value = float(-fitness[k]) if better else s.best_value
         ev = search.objective.evaluations
@@ -259,6 +378,42 @@ class _Run:
                         history=np.vstack([s.history, row]))
         self.state = replace(state, message=search._stop_reason(state))
         return "stop" if self.state.done else None
+
+
+def _settings(problem: Problem, population, generations, parents, elitism, tournament,
+              crossover, mutation, stall, target, neighbours, local, bias, descent) -> dict:
+    """The validated GA options as driver attributes (no evaluation, no profile)."""
+    population = _positive(population, "population", 2)
+    out = dict(population=population, generations=_positive(generations, "generations", 0),
+               parents=_positive(population // 2 if parents is None else parents, "parents", 1),
+               elitism=_positive(elitism, "elitism", 0),
+               tournament=_positive(tournament, "tournament", 1),
+               stall=None if stall is None else _positive(stall, "stall", 1),
+               target=None if target is None else float(target),
+               mutation=_probability(1.0 / problem.u if mutation is None else mutation, "mutation"),
+               k=min(_positive(neighbours, "neighbours", 0), problem.n_candidates - 1),
+               local=_probability(local, "local"), bias=_number(bias, "bias"),
+               descent=bool(descent), crossover=crossover)
+    if crossover not in CROSSOVERS:
+        raise PlacementError(f"unknown crossover {crossover!r} (use {', '.join(CROSSOVERS)})")
+    if out["parents"] > population or out["elitism"] >= population:
+        raise PlacementError(f"parents ({out['parents']}) and elitism ({out['elitism']}) must be "
+                             f"smaller than the population ({population})")
+    return out
+
+
+def _probability(value, name: str) -> float:
+    if not 0.0 <= _number(value, name) <= 1.0:
+        raise PlacementError(f"GA option {name} must be a probability in [0, 1], got {value!r}")
+    return float(value)
+
+
+def _number(value, name: str) -> float:
+    """A finite number ≥ 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not 0.0 <= float(value) < np.inf:
+        raise PlacementError(f"GA option {name} must be a number ≥ 0, got {value!r}")
+    return float(value)
 
 
 def _positive(value, name: str, minimum: int) -> int:
@@ -277,7 +432,8 @@ def run_ga(problem: Problem, seed=None, n_jobs=None, starts: int = 1, polish: bo
            parents=DEFAULTS["parents"], elitism=DEFAULTS["elitism"],
            tournament=DEFAULTS["tournament"], crossover=DEFAULTS["crossover"],
            mutation=DEFAULTS["mutation"], stall=DEFAULTS["stall"], target=DEFAULTS["target"],
-           on_batch=None) -> SearchResult:
+           neighbours=DEFAULTS["neighbours"], local=DEFAULTS["local"], bias=DEFAULTS["bias"],
+           descent=DEFAULTS["descent"], on_batch=None) -> SearchResult:
     """The ``"ga"`` method: ``starts`` independent runs (in parallel), best of them, polished.
 
     ``polish``: exchange descent from the best set (its evaluations are counted).
@@ -289,30 +445,50 @@ def run_ga(problem: Problem, seed=None, n_jobs=None, starts: int = 1, polish: bo
     starts = _positive(starts, "starts", 1)
     options = dict(population=population, generations=generations, parents=parents,
                    elitism=elitism, tournament=tournament, crossover=crossover,
-                   mutation=mutation, stall=stall, target=target)
-    GeneticSearch(problem, **options)          # validate the options before any work
-    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+                   mutation=mutation, stall=stall, target=target, neighbours=neighbours,
+                   local=local, bias=bias, descent=descent)
+    _settings(problem, **options)             # validate the options before any work
+    seq = seed_sequence(seed)
     seeds = seq.spawn(starts)
     if on_batch is not None:
         states = [GeneticSearch(problem, on_batch=on_batch, **options).run(s) for s in seeds]
     else:
         states = parallel_map(_ga_start, [(problem, options, s) for s in seeds], n_jobs=n_jobs)
+    return finish_starts(problem, states, seq, started, polish)
+
+
+def seed_sequence(seed) -> np.random.SeedSequence:
+    """A fresh SeedSequence for ``seed`` (an int, None, or a SeedSequence, copied so that
+    spawning the starts never changes the caller's object)."""
+    if isinstance(seed, np.random.SeedSequence):
+        return np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key)
+    return np.random.SeedSequence(seed)
+
+
+def finish_starts(problem: Problem, states, seq: np.random.SeedSequence, started: float,
+                  polish: bool = True, histories=None) -> SearchResult:
+    """The ``"ga"`` result from the final states of its starts: the best, polished by exchange.
+
+    ``histories``: one history DataFrame per start (default: each state's own, with the
+    column ``generation`` renamed ``iteration``); a ``start`` column is put first.
+    ``started``: the ``time.perf_counter()`` at which the run began.
+    """
     values = [s.best_value for s in states]
     winner = states[int(np.argmin(values))]
     objective = problem.objective()
     objective.evaluations = sum(s.evaluations for s in states)
     objective.scenario_evaluations = sum(s.scenario_evaluations for s in states)
-    frames = []
-    for i, s in enumerate(states):
-        frame = s.history_frame().rename(columns={"generation": "iteration"})
-        frame.insert(0, "start", i)
-        frames.append(frame)
+    if histories is None:
+        histories = [s.history_frame().rename(columns={"generation": "iteration"})
+                     for s in states]
+    frames = [frame.assign(start=k)[["start"] + [c for c in frame.columns if c != "start"]]
+              for k, frame in enumerate(histories)]
     best, value = winner.best, winner.best_value
     if polish:
         best, value, _ = exchange(problem, objective, best, value)
-    info = {"starts": starts, "best_per_start": values,
+    info = {"starts": len(states), "best_per_start": values,
             "generations": [s.generation for s in states], "stop": [s.message for s in states],
             "ga_objective": winner.best_value, "polish_gain": winner.best_value - value,
             "seed_entropy": seq.entropy}
-    return make_result(problem, "ga", best, objective, started, pd.concat(frames, ignore_index=True),
-                       info=info, message=winner.message)
+    return make_result(problem, "ga", best, objective, started,
+                       pd.concat(frames, ignore_index=True), info=info, message=winner.message)
