@@ -42,11 +42,32 @@ def expanded_rod_vectors(coords: np.ndarray, rod_nodes: np.ndarray, scale=None) 
 def weighted_gram(coords: np.ndarray, rod_nodes: np.ndarray, weights) -> sp.csr_matrix:
     """``Σ w_i h_i h_iᵀ`` as a sparse (N, N) matrix: K for w = EA/L, G (eq 32) for w = 1."""
     n, dim = coords.shape
+    rows, cols, vals = gram_triplets(coords, rod_nodes, weights)
+    return sp.csr_matrix((vals, (rows, cols)), shape=(n * dim, n * dim))
+
+
+def gram_triplets(coords: np.ndarray, rod_nodes: np.ndarray, weights, index=None):
+    """COO triplets ``(rows, cols, values)`` of ``Σ w_i h_i h_iᵀ`` (duplicates not yet summed).
+
+    ``index`` (N,) renumbers the DOFs; the rows and columns of DOFs with ``index < 0`` are
+    dropped, so that supported DOFs are eliminated while assembling (``K_ff`` of eq 1).
+    """
+    dim = coords.shape[1]
     _, _, c = rod_vectors(coords, rod_nodes)
     w = np.broadcast_to(np.asarray(weights, dtype=float), (len(rod_nodes),))
     h = np.hstack([-c, c])                                   # (b, 2dim) local h_i
     local = w[:, None, None] * h[:, :, None] * h[:, None, :]  # (b, 2dim, 2dim)
-    return _assemble(local, rod_dofs(rod_nodes, dim), n * dim)
+    dofs = rod_dofs(rod_nodes, dim)
+    if index is not None:
+        dofs = np.asarray(index)[dofs]
+    m = dofs.shape[1]
+    rows = np.repeat(dofs, m, axis=1).ravel()
+    cols = np.tile(dofs, (1, m)).ravel()
+    vals = local.ravel()
+    if index is not None:
+        keep = (rows >= 0) & (cols >= 0)
+        rows, cols, vals = rows[keep], cols[keep], vals[keep]
+    return rows, cols, vals
 
 
 def weighted_t(rod_nodes: np.ndarray, n_nodes: int, dim: int, weights) -> sp.csr_matrix:
