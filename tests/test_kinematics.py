@@ -150,3 +150,28 @@ def test_kinematics_does_not_depend_on_stiffness():
     a = solve_kinematics(fourbar(), {"act": 0.2}, {"act": 0.1})
     b = solve_kinematics(model_from_dict(d), {"act": 0.2}, {"act": 0.1})
     np.testing.assert_allclose(a.accelerations, b.accelerations, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("sparse", [False, True])
+def test_factorize_solves_and_refuses_singular_or_indefinite(sparse):
+    """Dense (LAPACK) and sparse (SuperLU) factors: solutions against numpy, ``None`` for a
+    singular matrix, and with ``spd=True`` also for an indefinite one."""
+    from scipy import sparse as sps
+
+    from vgtcore.kinematics import factorize
+
+    rng = np.random.default_rng(0)
+    Q = np.linalg.qr(rng.standard_normal((8, 8)))[0]
+    spd = Q @ np.diag(np.linspace(1.0, 5.0, 8)) @ Q.T
+    indefinite = Q @ np.diag(np.linspace(-1.0, 5.0, 8)) @ Q.T
+    singular = Q @ np.diag([0.0, *np.linspace(1.0, 5.0, 7)]) @ Q.T
+    wrap = sps.csc_matrix if sparse else np.array
+    b = rng.standard_normal(8)
+    for A, is_spd in ((spd, True), (indefinite, False)):
+        for flag in (True, False):
+            f = factorize(wrap(A), spd=flag)
+            if flag and not is_spd:
+                assert f is None
+            else:
+                np.testing.assert_allclose(f.solve(b), np.linalg.solve(A, b), atol=1e-12)
+    assert factorize(wrap(singular), spd=True) is None and factorize(wrap(singular)) is None

@@ -1,19 +1,23 @@
 """Direct (eqs 40-59) and inverse (eqs 60-79) position problems: closed forms, quadratic
-convergence, SciPy's SLSQP on the same constrained minimum, the paper's Figs. 6 and 7."""
+convergence, the safeguarded direct step, dense and sparse assembly, SciPy's SLSQP on the
+same constrained minimum, the paper's Figs. 6 and 7."""
 
 import os
+from unittest import mock
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from scipy.optimize import minimize
 
 from test_kinematics import (FOURBAR, MODELS, STEEL, circle_intersection, fourbar, platform,
                              side_of)
 from vgtcore import (ConvergenceError, ModelError, SingularStructureError, load_model,
-                     model_from_dict, model_to_dict)
+                     model_from_dict, model_to_dict, position)
 from vgtcore.geometry import expanded_rod_vectors
-from vgtcore.position import (_newton_terms, solve_direct, solve_direct_sequence,
-                              solve_inverse, solve_inverse_sequence)
+from vgtcore.position import (NEWTON_RANGE, STEP_CAP, _Assembly, _local_terms, _newton_terms,
+                              _weights, mirrored_components, solve_direct,
+                              solve_direct_sequence, solve_inverse, solve_inverse_sequence)
 
 
 def fig6():
@@ -38,9 +42,32 @@ def rod_errors(model, X, kinds=("rod",)):
     return np.abs(l - model.lengths[idx])
 
 
+def triangle_chain(bays):
+    """A 2D arm of rigid triangles b(j-1)-b(j)-t(j) (component c<j>) hinged at b(j-1); the
+    top chords t(j-1)-t(j) are actuators; b0 and t0 pinned. 4·bays free DOFs."""
+    nodes = {f"{row}{j}": [float(j), y] for j in range(bays + 1) for row, y in (("b", 0.0),
+                                                                            ("t", 0.5))}
+    rods = []
+    for j in range(1, bays + 1):
+        rods += [{"id": f"r{j}{a}{b}", "nodes": [a, b], "component": f"c{j}"}
+                 for a, b in ((f"b{j - 1}", f"b{j}"), (f"b{j - 1}", f"t{j}"), (f"b{j}", f"t{j}"))]
+        rods.append({"id": f"a{j}", "nodes": [f"t{j - 1}", f"t{j}"], "kind": "actuator"})
+    return model_from_dict({"dim": 2, "defaults": STEEL, "nodes": nodes, "rods": rods,
+                            "supports": {"b0": ["x", "y"], "t0": ["x", "y"]}}, source="chain")
+
+
+def lagrangian_terms(m, x, springs, s, D, cons, lam, free=None, border=None):
+    """Gradient and Newton matrix of Λ (eqs 63, 77; bordered as eq 74 with ``border``)."""
+    X = x.reshape(m.coords.shape)
+    local = _local_terms(X, m.rod_nodes)
+    asm = _Assembly(m, np.arange(X.size) if free is None else free, border)
+    return _newton_terms(asm, local, _weights(local[0], springs, s, D, cons, lam))
+
+
 @pytest.mark.parametrize("build", [fig7, platform])
-def test_gradient_and_hessian_of_eqs_59_77_match_finite_differences(build):
-    """Λ = ½ Σ s (d − D)² + Σ λ (l − L) at a distorted configuration (δD ≠ 0, λ ≠ 0)."""
+def test_gradient_and_hessian_of_eqs_59_77_match_finite_differences(build, monkeypatch):
+    """Λ = ½ Σ s (d − D)² + Σ λ (l − L) at a distorted configuration (δD ≠ 0, λ ≠ 0); the
+    sparse assembly equals the dense one, and the border of eq 74 holds the h_i."""
     m = build()
     rng = np.random.default_rng(3)
     X = m.coords + 0.05 * rng.standard_normal(m.coords.shape)
@@ -48,24 +75,81 @@ def test_gradient_and_hessian_of_eqs_59_77_match_finite_differences(build):
     s = rng.uniform(0.5, 2.0, springs.size)
     D, L = m.lengths[springs], m.lengths[cons]
     lam = rng.standard_normal(cons.size)
+    args = (springs, s, D, cons, lam)
 
     def Lagrangian(x):
         Xk = x.reshape(X.shape)
         l = np.linalg.norm(Xk[m.rod_nodes[:, 1]] - Xk[m.rod_nodes[:, 0]], axis=1)
         return 0.5 * np.sum(s * (l[springs] - D) ** 2) + lam @ (l[cons] - L)
 
-    grad, hess, _, _ = _newton_terms(m, X, springs, s, D, cons, L, lam)
+    x = X.ravel()
+    grad, hess = lagrangian_terms(m, x, *args)
+    assert isinstance(hess, np.ndarray)
     h = 1e-6
     E = np.eye(X.size)
-    fd_grad = np.array([(Lagrangian(X.ravel() + h * e) - Lagrangian(X.ravel() - h * e)) / (2 * h)
-                        for e in E])
-    fd_hess = np.array([(_newton_terms(m, (X.ravel() + h * e).reshape(X.shape), springs, s, D,
-                                       cons, L, lam)[0]
-                         - _newton_terms(m, (X.ravel() - h * e).reshape(X.shape), springs, s, D,
-                                         cons, L, lam)[0]) / (2 * h) for e in E])
+    fd_grad = np.array([(Lagrangian(x + h * e) - Lagrangian(x - h * e)) / (2 * h) for e in E])
+    fd_hess = np.array([(lagrangian_terms(m, x + h * e, *args)[0]
+                         - lagrangian_terms(m, x - h * e, *args)[0]) / (2 * h) for e in E])
     np.testing.assert_allclose(grad, fd_grad, atol=1e-8)
-    np.testing.assert_allclose(hess.toarray(), fd_hess, atol=1e-7)
-    np.testing.assert_allclose(hess.toarray(), hess.toarray().T, atol=1e-14)
+    np.testing.assert_allclose(hess, fd_hess, atol=1e-7)
+    np.testing.assert_allclose(hess, hess.T, atol=1e-14)
+    free = m.free_dofs
+    C_T = expanded_rod_vectors(X, m.rod_nodes[cons]).toarray()[free]
+    B = lagrangian_terms(m, x, *args, free=free, border=cons)[1]
+    np.testing.assert_allclose(B, np.block([[hess[np.ix_(free, free)], C_T],
+                                            [C_T.T, np.zeros((cons.size, cons.size))]]),
+                               atol=1e-14)
+    monkeypatch.setattr(position, "DENSE_LIMIT", 0)
+    grad_s, B_s = lagrangian_terms(m, x, *args, free=free, border=cons)
+    assert sp.issparse(B_s)
+    np.testing.assert_allclose(B_s.toarray(), B, atol=1e-14)
+    np.testing.assert_allclose(grad_s, grad[free], atol=1e-14)
+
+
+def run_both_assemblies(monkeypatch, solve, n_free):
+    """``solve()`` with dense (DENSE_LIMIT = n_free) then sparse (n_free − 1) assembly; checks
+    that every factorized matrix is of the expected kind."""
+    results = []
+    for limit, dense in ((n_free, True), (n_free - 1, False)):
+        monkeypatch.setattr(position, "DENSE_LIMIT", limit)
+        with mock.patch.object(position, "factorize", wraps=position.factorize) as spy:
+            results.append(solve())
+        assert spy.call_count > 0
+        assert all(isinstance(c.args[0], np.ndarray) == dense for c in spy.call_args_list)
+    return results
+
+
+def test_dense_and_sparse_paths_give_the_same_direct_iterates(monkeypatch):
+    m = triangle_chain(6)
+    acts = m.rods_of_kind("actuator")
+    wave = np.sin(np.arange(acts.size))
+    settings = [{m.rod_ids[i]: m.lengths[i] * (1 + f * w) for i, w in zip(acts, wave)}
+                for f in (0.04, 0.08, 0.03)]
+    dense, sparse = run_both_assemblies(
+        monkeypatch, lambda: solve_direct_sequence(m, settings, tol=1e-13), m.free_dofs.size)
+    assert dense.nit == sparse.nit
+    for a, b in zip(dense.steps, sparse.steps):
+        for key in ("phi", "max_length_error", "step_norm"):
+            np.testing.assert_allclose(a.history[key], b.history[key], rtol=1e-9, atol=1e-12)
+        assert a.history["safeguarded"] == b.history["safeguarded"]
+        np.testing.assert_allclose(a.x, b.x, atol=1e-12)
+    kinds = dense.steps[0].history["safeguarded"]
+    assert any(kinds) and not all(kinds)            # Gauss–Newton and eq-59 steps both taken
+
+
+def test_dense_and_sparse_paths_give_the_same_inverse_iterates(monkeypatch):
+    m = triangle_chain(6)
+    tip = m.coords[m.node_index("t6")]
+    targets = [{"t6": tip + [-0.02 * k, 0.05 * k]} for k in (1, 2, 3)]
+    dense, sparse = run_both_assemblies(
+        monkeypatch, lambda: solve_inverse_sequence(m, targets), m.free_dofs.size - 2)
+    assert dense.nit == sparse.nit
+    for a, b in zip(dense.steps, sparse.steps):
+        for key in ("phi", "constraint_sq", "step_norm"):
+            np.testing.assert_allclose(a.history[key], b.history[key], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(a.x, b.x, atol=1e-12)
+        np.testing.assert_allclose(list(a.multipliers.values()), list(b.multipliers.values()),
+                                   rtol=1e-9, atol=1e-9)
 
 
 # ---------------------------------------------------------------------------------------
@@ -149,6 +233,7 @@ def test_direct_newton_converges_quadratically(build, setting):
     assert res.nit >= 3
     pairs = [(e[k], e[k + 1]) for k in range(len(e) - 1) if e[k] > 1e-6]
     assert pairs and max(b / a ** 2 for a, b in pairs) < 5.0     # e_{k+1} <= C e_k², C in 1/m
+    assert not any(res.history["safeguarded"][-2:])             # the last steps: eq-59 Newton
     assert len(res.history["step_norm"]) == res.nit and len(res.history["phi"]) == res.nit + 1
 
 
@@ -355,25 +440,121 @@ def test_target_breaking_a_held_rod_is_refused_at_once():
         solve_inverse(m, {"t0": m.coords[m.node_index("t0")] + [0.05, 0.0, 0.0]})
 
 
+def flap():
+    """A flat rigid triangle P-R-S (component "c", S 1.5 % of |PS| off the line P→R) pinned at
+    P and turned about it by the actuator G-R: nearly singular for its inner assembly."""
+    return model_from_dict({
+        "dim": 2, "defaults": STEEL,
+        "nodes": {"P": [0.0, 0.0], "G": [-0.36, 1.81], "R": [-0.86, -0.14], "S": [-1.12, -0.18]},
+        "rods": [{"id": "PR", "nodes": ["P", "R"], "component": "c"},
+                 {"id": "PS", "nodes": ["P", "S"], "component": "c"},
+                 {"id": "RS", "nodes": ["R", "S"], "component": "c"},
+                 {"id": "act", "nodes": ["G", "R"], "kind": "actuator"}],
+        "supports": {"P": ["x", "y"], "G": ["x", "y"]}}, source="flap")
+
+
 def test_a_jump_to_the_mirrored_branch_is_refused_and_substeps_avoid_it():
     """Lengths alone cannot tell a component from its mirror image: the solver must."""
-    from vgtcore.position import mirrored_components
-
-    model = load_model(os.path.join(MODELS, "vgt4_reduced.toml"))
-    acts = model.rods_of_kind("actuator")
-    setting = {model.rod_ids[i]: 1.05 * model.lengths[i] for i in acts}
-    with pytest.raises(ConvergenceError, match="mirror-image assembly of component"):
-        solve_direct(model, setting)
-    seq = solve_direct_sequence(model, [setting])
-    x = seq.steps[0].x
-    assert mirrored_components(model, model.coords, x) == []
-    lengths = model.with_coords(x).lengths
-    np.testing.assert_allclose(lengths[acts], [setting[model.rod_ids[i]] for i in acts], rtol=1e-9)
-    rigid = model.rods_of_kind("rod")
-    np.testing.assert_allclose(lengths[rigid], model.lengths[rigid], rtol=1e-9)
-    # a reflected component is reported, a rotated one is not
+    model = flap()
+    length = 0.78 * model.lengths[model.rod_index("act")]
+    with pytest.raises(ConvergenceError, match="mirror-image assembly of component 'c'"):
+        solve_direct(model, {"act": length})
+    step = solve_direct_sequence(model, [{"act": length}]).steps[0]
+    assert "sub-steps" in step.message
+    # closed form: R on its two circles on the side of P→G it started on, S turned with it
     c = model.coords
+    P, G, R0, S0 = (c[model.node_index(k)] for k in ("P", "G", "R", "S"))
+    R = circle_intersection(P, np.linalg.norm(R0 - P), G, length, side_of(P, G, R0))
+    turn = np.arctan2(*(R - P)[::-1]) - np.arctan2(*(R0 - P)[::-1])
+    rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    np.testing.assert_allclose(step.x[model.node_index("R")], R, atol=1e-9)
+    np.testing.assert_allclose(step.x[model.node_index("S")], P + rot @ (S0 - P), atol=1e-9)
+    assert mirrored_components(model, c, step.x) == []
+    # a reflected component is reported, a rotated one is not
+    vgt4 = load_model(os.path.join(MODELS, "vgt4_reduced.toml"))
+    c = vgt4.coords
     mirrored = c * np.array([1.0, -1.0])
     rotated = c @ np.array([[0.0, -1.0], [1.0, 0.0]]).T
-    assert set(mirrored_components(model, c, mirrored)) == set(model.components)
-    assert mirrored_components(model, c, rotated) == []
+    assert set(mirrored_components(vgt4, c, mirrored)) == set(vgt4.components)
+    assert mirrored_components(vgt4, c, rotated) == []
+
+
+def toggle(theta):
+    """Crank A-B (rod, length 1) turned by the actuator E-B, at an angle ``theta`` from the
+    line A→E: near the toggle (A, B, E collinear) G is nearly singular."""
+    return model_from_dict({
+        "dim": 2, "defaults": STEEL,
+        "nodes": {"A": [0.0, 0.0], "E": [2.0, 0.0], "B": [np.cos(theta), np.sin(theta)]},
+        "rods": [{"id": "AB", "nodes": ["A", "B"]},
+                 {"id": "act", "nodes": ["E", "B"], "kind": "actuator"}],
+        "supports": {"A": ["x", "y"], "E": ["x", "y"]}}, source="toggle")
+
+
+def toggle_phi_terms(L):
+    """Gradient of φ (eq 40) over B and its Hessian by central differences (no vgtcore)."""
+    A, E = np.zeros(2), np.array([2.0, 0.0])
+
+    def grad(z):
+        r1, r2 = z - A, z - E
+        l1, l2 = np.linalg.norm(r1), np.linalg.norm(r2)
+        return (l1 - 1.0) * r1 / l1 + (l2 - L) * r2 / l2
+
+    def hess(z, h=1e-6):
+        H = np.array([(grad(z + h * e) - grad(z - h * e)) / (2 * h) for e in np.eye(2)])
+        return 0.5 * (H + H.T)
+    return grad, hess
+
+
+def test_safeguarded_step_when_eq59_is_indefinite_keeps_the_nearest_branch():
+    m = toggle(0.05)
+    B0 = m.coords[m.node_index("B")]
+    l = m.lengths[m.rod_index("act")]
+    L = 1.009 * l
+    grad, hess = toggle_phi_terms(L)
+    # eq 59 is indefinite at the start although the length error is within NEWTON_RANGE
+    assert np.linalg.eigvalsh(hess(B0)).min() < 0 and abs(l - L) / l < NEWTON_RANGE
+    # plain Newton with α = 1 on eq 59 lands on the mirrored crank (below the line A→E)
+    z = B0.copy()
+    for _ in range(30):
+        z = z - np.linalg.solve(hess(z), grad(z))
+    assert np.abs(grad(z)).max() < 1e-12 and z[1] < 0
+    res = solve_direct(m, {"act": L}, tol=1e-13)
+    assert res.history["safeguarded"][0] and not res.history["safeguarded"][-1]
+    B = circle_intersection([0, 0], 1.0, [2, 0], L, side_of([0, 0], [2, 0], B0))
+    np.testing.assert_allclose(res.x[m.node_index("B")], B, atol=1e-10)
+    assert B[1] > 0
+
+
+def test_a_runaway_step_is_capped_and_the_nearest_branch_kept():
+    m = toggle(0.01)
+    B0 = m.coords[m.node_index("B")]
+    L = 1.05 * m.lengths[m.rod_index("act")]
+    A, E = np.zeros(2), np.array([2.0, 0.0])
+    J = np.array([(B0 - A) / np.linalg.norm(B0 - A), (B0 - E) / np.linalg.norm(B0 - E)])
+    r = np.array([np.linalg.norm(B0 - A) - 1.0, np.linalg.norm(B0 - E) - L])
+    gauss_newton = np.linalg.solve(J, -r)                  # the linearized lengths met
+    cap = STEP_CAP * 2.0                                     # extent of the model: |AE| = 2
+    assert np.abs(gauss_newton).max() > 2 * cap
+    res = solve_direct(m, {"act": L}, tol=1e-13)
+    assert res.history["step_norm"][0] == pytest.approx(cap, rel=1e-12)
+    assert max(res.history["step_norm"]) <= cap * (1 + 1e-12)
+    B = circle_intersection(A, 1.0, E, L, side_of(A, E, B0))
+    np.testing.assert_allclose(res.x[m.node_index("B")], B, atol=1e-10)
+
+
+def test_sequence_set_up_and_checks_run_once_per_sequence():
+    m = fig7()
+    P0 = m.coords[m.node_index("P")]
+    targets = [{"P": P0 + [0.02 * k, 0.01 * k]} for k in range(1, 5)]
+    with mock.patch.object(position, "_independent_rods",
+                           wraps=position._independent_rods) as spy:
+        solve_inverse_sequence(m, targets)
+        assert spy.call_count == 1
+        N5 = m.coords[m.node_index("N5")]
+        solve_inverse_sequence(m, targets[:2] + [{"N5": N5 + [0.01, 0.0]}] + targets[2:])
+        assert spy.call_count == 3                        # one more per set of target nodes
+    s0 = m.lengths[m.rod_index("a1")]
+    with mock.patch.object(position._Direct, "__init__", autospec=True,
+                           side_effect=position._Direct.__init__) as spy:
+        solve_direct_sequence(m, [{"a1": s0 * (1 + 0.01 * k)} for k in range(1, 5)])
+        assert spy.call_count == 1

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
 
 from .errors import KinematicsError
 from .geometry import expanded_rod_vectors, rod_vectors
@@ -69,16 +70,32 @@ class KinematicsResult:
     accels: np.ndarray
 
 
-def factorize(A: sp.spmatrix, spd: bool = False):
-    """Sparse LU of a square matrix, or ``None`` when it is (numerically) singular.
+class DenseFactor:
+    """A LAPACK factor of a dense matrix: Cholesky (``potrf``) or LU (``getrf``)."""
 
-    ``spd=True`` uses symmetric-mode diagonal pivoting (for G or K); otherwise partial
-    pivoting (for indefinite Hessians and the bordered matrix B of eq 74). Singular means a
-    pivot below :data:`SINGULAR_PIVOT` times the largest one.
+    def __init__(self, factor, piv=None):
+        self.factor, self.piv = factor, piv
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        if self.piv is None:
+            return lapack.dpotrs(self.factor, rhs)[0]
+        return lapack.dgetrs(self.factor, self.piv, rhs)[0]
+
+
+def factorize(A, spd: bool = False):
+    """Factor of a square matrix with a ``solve(rhs)`` method, or ``None`` when singular.
+
+    A dense ``ndarray`` is factorized by LAPACK, a sparse matrix by SuperLU. ``spd=True``
+    (G, K, the Hessians of eqs 59/77 over the free DOFs): Cholesky (dense) or symmetric-mode
+    diagonal pivoting (sparse), and ``None`` also when the matrix is not positive definite (a
+    pivot ≤ 0 of ``L D Lᵀ``). Otherwise (the bordered matrix B of eq 74) LU with partial
+    pivoting. Singular means a pivot below :data:`SINGULAR_PIVOT` times the largest one.
     """
-    A = sp.csc_matrix(A)
     if A.shape[0] == 0:
         return None
+    if isinstance(A, np.ndarray):
+        return _dense_factor(A, spd)
+    A = sp.csc_matrix(A)
     try:
         if spd:
             lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
@@ -87,10 +104,24 @@ def factorize(A: sp.spmatrix, spd: bool = False):
             lu = spla.splu(A)
     except RuntimeError:  # SuperLU: "Factor is exactly singular"
         return None
-    pivots = np.abs(lu.U.diagonal())
-    if not np.all(np.isfinite(pivots)) or pivots.min() < SINGULAR_PIVOT * pivots.max():
+    pivots = lu.U.diagonal()
+    if spd and not (np.all(pivots > 0) and np.array_equal(lu.perm_r, lu.perm_c)):
         return None
-    return lu
+    return lu if _regular(np.abs(pivots)) else None
+
+
+def _dense_factor(A: np.ndarray, spd: bool):
+    if spd:
+        c, info = lapack.dpotrf(A)
+        return DenseFactor(c) if info == 0 and _regular(np.diag(c) ** 2) else None
+    lu, piv, info = lapack.dgetrf(A)
+    return DenseFactor(lu, piv) if info == 0 and _regular(np.abs(np.diag(lu))) else None
+
+
+def _regular(pivots: np.ndarray) -> bool:
+    """Every pivot is finite and at least SINGULAR_PIVOT times the largest (NaN fails)."""
+    largest = pivots.max()
+    return bool(np.isfinite(largest) and pivots.min() >= SINGULAR_PIVOT * largest > 0)
 
 
 def count_modes(G_ff: sp.spmatrix) -> int:

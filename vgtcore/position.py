@@ -2,23 +2,40 @@
 
 **Direct problem** (eqs 40-59). Given lengths for some actuators, find the configuration in
 which every rod has its length ``L_i``: the given one for the set actuators, the current
-length for every other rod (rigid rods, springs, actuators not set). Newton with α = 1
-(eq 51) on ``φ = ½ Σ (l_i − L_i)²`` (eq 40), gradient ``Σ δL_i h_i`` (eq 53) and Hessian
+length for every other rod (rigid rods, springs, actuators not set). Newton (eqs 50-51) on
+``φ = ½ Σ (l_i − L_i)²`` (eq 40), gradient ``Σ δL_i h_i`` (eq 53) and Hessian
 ``Σ l_i⁻¹ (L_i ḡ_i + δL_i t̄_i)`` (eq 59), supports eliminated, started from the model's
 current geometry (so it finds the assembly branch nearest to it). Converged when
-``max |l_i − L_i| ≤ tol · ℓ`` (ℓ: mean rod length); this implies the paper's criterion for
+``max |l_i − L_i| ≤ tol · ℓ`` (ℓ: mean rod length; never below the round-off of lengths
+computed from the coordinates, :data:`ROUND_OFF` · max |x|); this implies the paper's criterion for
 the direct problem, ``|φ_k − φ_{k−1}| < ε3`` (eq 79).
+
+*Safeguarded step.* The paper takes α = 1 in eq 51 and solves eq 50 with the Hessian of
+eq 59. We do too near the solution, and safeguard the step away from it. Eq 59 is
+``G + Σ (δL_i / l_i)(t̄_i − ḡ_i)`` with ``G = Σ ḡ_i`` (eq 32): far from the solution the
+second term (of either sign) makes it indefinite, and its steps wander off, sometimes to
+another assembly branch. So the step is taken with eq 59 only when ``max |δL_i| / l_i ≤``
+:data:`NEWTON_RANGE` and its Cholesky factorization over the free DOFs succeeds (positive
+definite); otherwise with ``G`` (Gauss–Newton: the least-squares solution of the linearized
+lengths ``h_iᵀ δ = −δL_i``, a descent direction of φ; ``G_ff`` is positive definite when the
+model with its lengths set is rigid). Both matrices agree as ``δL → 0``, and the last steps
+are eq-59 Newton steps: convergence stays quadratic. A step longer (max-norm) than
+:data:`STEP_CAP` times the model's extent is shortened to that length (α < 1 only then: a
+linearized rotation that overshoots by more than half the model). ``history["safeguarded"]``
+marks the Gauss–Newton steps. Measured on the 30-step sweep of vgt4_reduced: 120 Newton
+steps and no sub-step retry, against 281 steps (393 evaluations with retries) with plain
+eq-59 Newton.
 
 **Inverse problem** (eqs 60-79). Prescribe the coordinates of some nodes (targets); the
 actuators and springs become springs of stiffness ``s_i`` (``model.stiffness``) and nominal
 length ``D_i`` = their current length; the rigid rods (kind "rod") keep ``l_i = L_i`` as
 constraints with multipliers ``λ_i`` (eq 39, 60). The target nodes are moved to their
 targets at once and eliminated like supports. Newton (eq 78) on the bordered symmetric
-system ``B`` of eq 74 with the Hessian of eq 77, assembled sparse and factorized by a
-sparse LU. Stiffnesses are scaled by ``σ = max s_i`` inside so that ``B`` is well balanced;
-``λ_i`` is reported in the units of ``s·m`` (N for s in N/m): the tension that rod i carries
-to hold the springs at the targets. Converged when all three criteria of eq 79 hold after a
-step, with ℓ the mean rigid-rod length::
+system ``B`` of eq 74 with the Hessian of eq 77, factorized by LU. Stiffnesses are scaled
+by ``σ = max s_i`` inside so that ``B`` is well balanced; ``λ_i`` is reported in the units
+of ``s·m`` (N for s in N/m): the tension that rod i carries to hold the springs at the
+targets. Converged when all three criteria of eq 79 hold after a step, with ℓ the mean
+rigid-rod length::
 
     max |λ_k − λ_{k−1}| < tol · σ ℓ         (ε1)
     Σ (l_i − L_i)²       < (tol · ℓ)²       (ε2, over every rigid rod)
@@ -37,11 +54,19 @@ solve, every actuator outside its bounds gets the constraint ``l_i = bound`` (a 
 its own) and the problem is solved again from there; a bound whose multiplier has the wrong
 sign (it pulls instead of pushing) is released. ``active_bounds`` lists those that hold.
 
+**Assembly.** Gradients and Newton matrices are summed from per-rod local terms (``h_i``,
+``ḡ_i``, ``t̄_i`` over the rod's 2·dim DOFs) straight onto the free DOFs through index maps
+fixed once per model, set of eliminated DOFs and set of constraints (:class:`_Assembly`):
+into a dense array, factorized by LAPACK, up to :data:`DENSE_LIMIT` free DOFs, and into a
+sparse matrix with a fixed pattern, factorized by SuperLU, above.
+
 Failures are never silent: a model that is a mechanism with its inputs set raises
 :class:`~vgtcore.errors.SingularStructureError`; a setting or target that cannot be reached
 (Newton stalls, diverges, meets a singular matrix or runs out of iterations) raises
 :class:`~vgtcore.errors.ConvergenceError` saying how far it got. Sequences (eq 78 applied
-position after position) warm-start each step from the previous solution.
+position after position) warm-start each step from the previous solution; the structural
+checks (mechanism, redundant rods) and the index maps are done once per sequence, and a
+position that is singular shows as a singular Newton matrix at that step.
 """
 
 from __future__ import annotations
@@ -53,14 +78,22 @@ import scipy.linalg as la
 import scipy.sparse as sp
 
 from .errors import ConvergenceError, ModelError, SingularStructureError
-from .geometry import expanded_rod_vectors, rod_vectors, weighted_gram, weighted_t
-from .kinematics import factorize, free_gram
+from .geometry import expanded_rod_vectors, rod_dofs, rod_vectors
+from .kinematics import factorize
 from .statics import DENSE_MODE_LIMIT
 
 #: relative pivot below which a constraint row is dependent in the rank-revealing QR
 RANK_TOL = 1e-10
 #: a step longer than this many model extents is divergence
 DIVERGENCE_STEPS = 10.0
+#: longest step of the direct problem, as a fraction of the model's extent (max-norm)
+STEP_CAP = 0.5
+#: largest relative length error ``|δL_i| / l_i`` at which the direct problem steps with eq 59
+NEWTON_RANGE = 1e-2
+#: lengths are met to no better than this many ulps of the largest coordinate (round-off)
+ROUND_OFF = 2 * np.finfo(float).eps
+#: free DOFs up to which the Newton matrices are dense (LAPACK); sparse (SuperLU) above
+DENSE_LIMIT = 100
 
 
 @dataclass(frozen=True)
@@ -69,7 +102,8 @@ class PositionResult:
 
     ``x`` (n_nodes, dim) coordinates; ``lengths`` (b,) rod lengths there; ``phi`` (eq 40) and
     ``max_length_error`` at ``x``; ``nit`` Newton steps; ``history``: per iterate ``phi``,
-    ``max_length_error`` and per step ``step_norm`` (max-norm of δ, eq 51).
+    ``max_length_error`` and per step ``step_norm`` (max-norm of δ, eq 51) and
+    ``safeguarded`` (True: Gauss–Newton step, eq 59 was not positive definite).
     """
 
     x: np.ndarray
@@ -128,46 +162,160 @@ class SequenceResult:
 
 
 # ---------------------------------------------------------------------------------------
-# shared Newton pieces
+# assembly of the Newton terms over the free DOFs
 # ---------------------------------------------------------------------------------------
 
-def _newton_terms(model, X, springs, s, D, cons=None, Lc=None, lam=None):
-    """Gradient and Hessian of ``Λ = ½ Σ s (d − D)² + Σ λ (l − L)`` (eqs 53, 59, 63, 77).
+class _Assembly:
+    """Index maps that sum per-rod local terms onto the free DOFs (eqs 53, 59, 63, 74, 77).
 
-    ``springs`` / ``cons`` are rod indices. Returns (grad (N,), Hess (N,N) sparse, spring
-    lengths d, constraint values c).
+    Rod i's local DOFs (:func:`~vgtcore.geometry.rod_dofs`: a's, then b's) map to their
+    positions among ``free`` (eliminated DOFs are dropped). Matrices have ``n_free + m`` rows:
+    the free DOFs, then one border row and column per rod of ``border`` (the constraint
+    Jacobian ``C`` of eq 71 and ``Cᵀ``, eq 74). The pattern is fixed here, so that every
+    assembly is one ``bincount``: into a dense array up to :data:`DENSE_LIMIT` free DOFs,
+    into the data of a CSC matrix above.
     """
-    _, l, _ = rod_vectors(X, model.rod_nodes)
-    H = expanded_rod_vectors(X, model.rod_nodes)
+
+    def __init__(self, model, free: np.ndarray, border: np.ndarray = None):
+        dim = model.dim
+        pos = np.full(model.n_dofs, -1, dtype=np.intp)
+        pos[free] = np.arange(free.size)
+        loc = pos[rod_dofs(model.rod_nodes, dim)]                      # (b, 2·dim)
+        m = loc.shape[1]
+        border = np.zeros(0, dtype=np.intp) if border is None else border
+        self.n_free, self.border = free.size, border
+        self.size = size = free.size + border.size
+        self.dense = free.size <= DENSE_LIMIT
+        self.t = np.kron([[1.0, -1.0], [-1.0, 1.0]], np.eye(dim))      # t̄ of eq 58
+        self._vec_take = np.flatnonzero(loc.ravel() >= 0)
+        self._vec_rows = loc.ravel()[self._vec_take]
+        rows, cols = np.repeat(loc, m, axis=1).ravel(), np.tile(loc, (1, m)).ravel()
+        self._mat_take = np.flatnonzero((rows >= 0) & (cols >= 0))
+        rows, cols = rows[self._mat_take], cols[self._mat_take]
+        bloc = loc[border].ravel()
+        self._border_take = np.flatnonzero(bloc >= 0)
+        brows = bloc[self._border_take]
+        bcols = np.repeat(free.size + np.arange(border.size), m)[self._border_take]
+        key = np.concatenate([rows, brows, bcols]) * size + np.concatenate([cols, bcols, brows])
+        if self.dense:
+            self._key = key
+        else:
+            flat, self._key = np.unique(key, return_inverse=True)
+            self._indices = flat % size
+            self._indptr = np.searchsorted(flat // size, np.arange(size + 1))
+
+    def vector(self, local: np.ndarray) -> np.ndarray:
+        """``Σ`` of per-rod local vectors (b, 2·dim) over the free DOFs."""
+        return np.bincount(self._vec_rows, local.ravel()[self._vec_take], minlength=self.n_free)
+
+    def matrix(self, blocks: np.ndarray, h: np.ndarray = None):
+        """``[[Σ blocks_i, Cᵀ], [C, 0]]``: blocks (b, 2·dim, 2·dim); ``C`` from the local
+        ``h`` (b, 2·dim) of the border rods (omit ``h`` without a border)."""
+        values = blocks.ravel()[self._mat_take]
+        if self.border.size:
+            hb = h[self.border].ravel()[self._border_take]
+            values = np.concatenate([values, hb, hb])
+        if self.dense:
+            return np.bincount(self._key, values, minlength=self.size ** 2).reshape(
+                self.size, self.size)
+        data = np.bincount(self._key, values, minlength=self._indices.size)
+        # the matrix is symmetric: its CSR arrays are also its CSC arrays
+        return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.size, self.size))
+
+
+def _local_terms(X: np.ndarray, rod_nodes: np.ndarray):
+    """Per rod: length ``l_i``, local ``h_i = (−c_i, c_i)`` (b, 2·dim; eq 42) and local
+    ``ḡ_i = h_i h_iᵀ`` (b, 2·dim, 2·dim; eq 44)."""
+    _, l, c = rod_vectors(X, rod_nodes)
+    h = np.concatenate([-c, c], axis=1)
+    return l, h, h[:, :, None] * h[:, None, :]
+
+
+def _weights(l, springs, s, D, cons=np.zeros(0, dtype=np.intp), lam=np.zeros(0)):
+    """Per rod (force, w_g, w_t) of ``Λ = ½ Σ s (d − D)² + Σ λ (l − L)`` (d = l at springs):
+    gradient ``Σ force_i h_i`` (eqs 53, 63), Hessian ``Σ w_g ḡ_i + w_t t̄_i`` (eqs 59, 77).
+
+    ``springs`` and ``cons`` are rod sets without repeats; they share the actuators held at a
+    bound (a spring and a constraint at once). The direct problem's φ (eq 40) is Λ with
+    every rod a unit spring of rest length ``L``: force δL, w_g = L/l, w_t = δL/l (eq 59).
+    """
+    force, wg, wt = np.zeros(l.size), np.zeros(l.size), np.zeros(l.size)
     d = l[springs]
     dD = d - D
-    force = np.zeros(model.n_rods)          # s δD for springs, λ for constraints
-    wg = np.zeros(model.n_rods)             # weights of ḡ_i
-    wt = np.zeros(model.n_rods)             # weights of t̄_i
-    np.add.at(force, springs, s * dD)
-    np.add.at(wg, springs, s * D / d)
-    np.add.at(wt, springs, s * dD / d)
-    c = np.zeros(0)
-    if cons is not None and cons.size:
+    force[springs], wg[springs], wt[springs] = s * dD, s * D / d, s * dD / d
+    if len(cons):
         lc = l[cons]
-        c = lc - Lc
-        np.add.at(force, cons, lam)
-        np.add.at(wg, cons, -lam / lc)
-        np.add.at(wt, cons, lam / lc)
-    grad = H @ force
-    hess = (weighted_gram(X, model.rod_nodes, wg)
-            + weighted_t(model.rod_nodes, model.n_nodes, model.dim, wt))
-    return grad, hess, d, c
+        force[cons] += lam
+        wg[cons] -= lam / lc
+        wt[cons] += lam / lc
+    return force, wg, wt
+
+
+def _newton_terms(asm: _Assembly, local, weights):
+    """Gradient over the free DOFs and the Newton matrix (Hessian, bordered by the
+    constraint rows of ``asm``) from ``_local_terms`` and ``_weights`` (eqs 53-77)."""
+    _, h, gbar = local
+    force, wg, wt = weights
+    blocks = wg[:, None, None] * gbar + wt[:, None, None] * asm.t
+    return asm.vector(force[:, None] * h), asm.matrix(blocks, h)
 
 
 def _extent(model) -> float:
     return max(float(np.ptp(model.coords, axis=0).max()), float(model.lengths.max()))
 
 
-def _check_step(model, what, step, k, report):
-    """Refuse a non-finite or runaway Newton step (divergence)."""
-    if not np.all(np.isfinite(step)) or np.abs(step).max(initial=0.0) > DIVERGENCE_STEPS * _extent(model):
+def _check_step(model, extent, what, step, k, report) -> float:
+    """Max-norm of a Newton step; refuses a non-finite or runaway one (divergence)."""
+    norm = float(np.abs(step).max(initial=0.0))
+    if not norm <= DIVERGENCE_STEPS * extent:                      # NaN fails too
         raise ConvergenceError(f"{model.source}: {what} diverged at iteration {k} ({report()})")
+    return norm
+
+
+# ---------------------------------------------------------------------------------------
+# mirror images of components
+# ---------------------------------------------------------------------------------------
+
+class _Mirror:
+    """The nodes of each component of a model, grouped (contiguous) for :meth:`flipped`."""
+
+    def __init__(self, model):
+        comps = model.components
+        self.names = list(comps)
+        self.dim = model.dim
+        if not comps:
+            return
+        pairs = np.array([(node, k) for k, name in enumerate(self.names)
+                          for node in np.unique(model.rod_nodes[comps[name]])])
+        self.node, self.group = pairs[:, 0], pairs[:, 1]
+        self.starts = np.flatnonzero(np.r_[True, self.group[1:] != self.group[:-1]])
+        self.count = np.bincount(self.group, minlength=len(self.names))[:, None]
+
+    def flipped(self, X0: np.ndarray, X: np.ndarray) -> list[str]:
+        """Components whose nodes at ``X`` mirror those at ``X0`` (see mirrored_components)."""
+        if not self.names:
+            return []
+        Y = np.stack([X0[self.node], X[self.node]])                    # (2, nodes, dim)
+        Y = Y - (np.add.reduceat(Y, self.starts, axis=1) / self.count)[:, self.group]
+        P, Q = Y
+        # per component: spread Σ p pᵀ and cross-covariance Σ p qᵀ, and their determinants
+        sums = np.add.reduceat(P[:, None, :, None] * Y.transpose(1, 0, 2)[:, :, None, :],
+                               self.starts)                              # (k, 2, dim, dim)
+        spread, det = np.linalg.det(sums).T
+        size = np.einsum("kii->k", sums[:, 0]) ** self.dim
+        return [self.names[i] for i in np.flatnonzero((det < 0) & (spread > 1e-9 * size))]
+
+
+def mirrored_components(model, X0: np.ndarray, X: np.ndarray) -> list[str]:
+    """Components whose nodes at ``X`` are a mirror image of those at ``X0``.
+
+    Rods fix lengths only, so Newton may land on the reflected assembly of a rigid component:
+    the same lengths, the other branch. For a rigid motion the cross-covariance
+    ``Σ (p − p̄)(q − q̄)ᵀ`` of a component's nodes has a positive determinant; a reflection
+    makes it negative. Components whose nodes span less than the plane (2D) or space (3D)
+    cannot be mirrored and are skipped.
+    """
+    return _Mirror(model).flipped(X0, X)
 
 
 # ---------------------------------------------------------------------------------------
@@ -193,99 +341,98 @@ def _set_lengths(model, lengths: dict, base: np.ndarray) -> np.ndarray:
     return L
 
 
-def _direct_newton(model, L, tol, max_iter, what="direct position problem") -> PositionResult:
-    """Newton with α = 1 on φ of eq 40 from ``model.coords`` (eqs 50-51, 53, 59)."""
-    n, dim = model.n_nodes, model.dim
-    free = model.free_dofs
-    if factorize(free_gram(model, np.arange(model.n_rods)), spd=True) is None:
-        raise SingularStructureError(
-            f"{model.source}: {what}: the model is a mechanism with these lengths set "
-            f"(G of eq 32 is singular over the free DOFs; check `vgt`'s mobility)")
-    x = model.coords.ravel().copy()
-    rods = np.arange(model.n_rods)
-    ones = np.ones(model.n_rods)
-    scale = float(L.mean())
-    hist = {"phi": [], "max_length_error": [], "step_norm": []}
+class _Direct:
+    """Direct problems on one model: assembly over its free DOFs, mechanism checked once."""
 
-    def report():
-        return (f"phi = {hist['phi'][-1]:.3g}, max length error = "
-                f"{hist['max_length_error'][-1]:.3g} m after {len(hist['step_norm'])} iterations")
+    def __init__(self, model, what="direct position problem"):
+        self.model = model
+        self.free = model.free_dofs
+        self.rods = np.arange(model.n_rods)
+        self.asm = _Assembly(model, self.free)
+        self.extent = _extent(model)
+        self.cap = STEP_CAP * self.extent
+        self.mirror = _Mirror(model)
+        gbar = _local_terms(model.coords, model.rod_nodes)[2]
+        if factorize(self.asm.matrix(gbar), spd=True) is None:
+            raise SingularStructureError(
+                f"{model.source}: {what}: the model is a mechanism with these lengths set "
+                f"(G of eq 32 is singular over the free DOFs; check `vgt`'s mobility)")
 
-    for k in range(max_iter + 1):
-        X = x.reshape(n, dim)
-        grad, hess, l, _ = _newton_terms(model, X, rods, ones, L)
-        dL = l - L
-        hist["phi"].append(0.5 * float(dL @ dL))
-        hist["max_length_error"].append(float(np.abs(dL).max()))
-        if hist["max_length_error"][-1] <= tol * scale:
-            flipped = mirrored_components(model, model.coords, X)
-            if flipped:
-                raise ConvergenceError(
-                    f"{model.source}: {what} jumped to the mirror-image assembly of component "
-                    f"{flipped[0]!r} (the lengths are met, but on another branch): take smaller "
-                    f"steps ({report()})")
-            return PositionResult(X.copy(), l, True, k, hist["phi"][-1],
-                                  hist["max_length_error"][-1], hist,
-                                  f"converged in {k} iterations")
-        if k == max_iter:
-            break
-        if k > 0 and hist["step_norm"][-1] <= 1e-3 * tol * scale:
-            raise ConvergenceError(f"{model.source}: {what} stalled: the lengths cannot be "
-                                   f"reached ({report()})")
-        lu = factorize(hess[free][:, free])
-        if lu is None:
-            raise ConvergenceError(f"{model.source}: {what}: the Hessian (eq 59) became singular "
-                                   f"at iteration {k + 1}: a singular position or lengths out of "
-                                   f"reach ({report()})")
-        step = lu.solve(-grad[free])
-        _check_step(model, what, step, k + 1, report)
-        x[free] += step
-        hist["step_norm"].append(float(np.abs(step).max(initial=0.0)))
-    raise ConvergenceError(f"{model.source}: {what} did not converge ({report()})")
+    def step(self, local, L):
+        """(δ of eq 50, safeguarded): with the Hessian of eq 59 when ``max |δL_i| / l_i ≤``
+        :data:`NEWTON_RANGE` and it is positive definite, else with ``G`` (Gauss–Newton);
+        no longer than ``STEP_CAP · extent``. δ is None when ``G`` is singular too (a
+        singular position)."""
+        weights = _weights(local[0], self.rods, 1.0, L)
+        near = np.abs(weights[2]).max() <= NEWTON_RANGE          # w_t = δL/l (eq 59)
+        choices = [(False, weights)] if near else []
+        choices.append((True, (weights[0], np.ones(L.size), np.zeros(L.size))))   # G
+        for safeguarded, w in choices:
+            grad, hess = _newton_terms(self.asm, local, w)
+            factor = factorize(hess, spd=True)
+            if factor is not None:
+                step = factor.solve(-grad)     # shortened to STEP_CAP · extent (max-norm)
+                return step * (self.cap / np.abs(step).max(initial=self.cap)), safeguarded
+        return None, True
 
+    def newton(self, X0: np.ndarray, L, tol, max_iter, what) -> PositionResult:
+        """Newton on φ of eq 40 from ``X0`` (eqs 50-51, 53, 59, safeguarded: see module)."""
+        model, free = self.model, self.free
+        X = np.array(X0, dtype=float)
+        x = X.reshape(-1)
+        scale = float(L.mean())
+        accept = max(tol * scale, ROUND_OFF * float(np.abs(X).max()))
+        hist = {"phi": [], "max_length_error": [], "step_norm": [], "safeguarded": []}
 
-def mirrored_components(model, X0: np.ndarray, X: np.ndarray) -> list[str]:
-    """Components whose nodes at ``X`` are a mirror image of those at ``X0``.
+        def report():
+            return (f"phi = {hist['phi'][-1]:.3g}, max length error = "
+                    f"{hist['max_length_error'][-1]:.3g} m after "
+                    f"{len(hist['step_norm'])} iterations")
 
-    Rods fix lengths only, so Newton may land on the reflected assembly of a rigid component:
-    the same lengths, the other branch. For a rigid motion the cross-covariance
-    ``Σ (p − p̄)(q − q̄)ᵀ`` of a component's nodes has a positive determinant; a reflection
-    makes it negative. Components whose nodes span less than the plane (2D) or space (3D)
-    cannot be mirrored and are skipped.
-    """
-    comps = model.components
-    if not comps:
-        return []
-    names = list(comps)
-    pairs = np.array([(node, k) for k, name in enumerate(names)
-                      for node in np.unique(model.rod_nodes[comps[name]])])
-    node, group = pairs[:, 0], pairs[:, 1]
-    count = np.bincount(group, minlength=len(names))[:, None]
-    centre = lambda Y: Y[node] - (np.add.reduceat(Y[node], np.flatnonzero(  # noqa: E731
-        np.r_[True, group[1:] != group[:-1]])) / count)[group]
-    P, Q = centre(X0), centre(X)
-    dim = model.dim
-    C = np.zeros((len(names), dim, dim))
-    np.add.at(C, group, P[:, :, None] * Q[:, None, :])
-    S = np.zeros((len(names), dim, dim))
-    np.add.at(S, group, P[:, :, None] * P[:, None, :])
-    spread = np.linalg.det(S)
-    size = np.einsum("kii->k", S) ** dim
-    det = np.linalg.det(C)
-    return [names[k] for k in np.flatnonzero((det < 0) & (spread > 1e-9 * size))]
+        for k in range(max_iter + 1):
+            local = _local_terms(X, model.rod_nodes)
+            dL = local[0] - L
+            hist["phi"].append(0.5 * float(dL @ dL))
+            hist["max_length_error"].append(float(np.abs(dL).max()))
+            if hist["max_length_error"][-1] <= accept:
+                flipped = self.mirror.flipped(X0, X)
+                if flipped:
+                    raise ConvergenceError(
+                        f"{model.source}: {what} jumped to the mirror-image assembly of "
+                        f"component {flipped[0]!r} (the lengths are met, but on another "
+                        f"branch): take smaller steps ({report()})")
+                return PositionResult(X, local[0], True, k, hist["phi"][-1],
+                                      hist["max_length_error"][-1], hist,
+                                      f"converged in {k} iterations")
+            if k == max_iter:
+                break
+            if k > 0 and hist["step_norm"][-1] <= 1e-3 * tol * scale:
+                raise ConvergenceError(f"{model.source}: {what} stalled: the lengths cannot be "
+                                       f"reached ({report()})")
+            step, safeguarded = self.step(local, L)
+            if step is None:
+                raise ConvergenceError(f"{model.source}: {what}: the Hessian (eq 59) and G (eq 32) "
+                                       f"became singular at iteration {k + 1}: a singular position "
+                                       f"or lengths out of reach ({report()})")
+            hist["step_norm"].append(_check_step(model, self.extent, what, step, k + 1, report))
+            x[free] += step
+            hist["safeguarded"].append(safeguarded)
+        raise ConvergenceError(f"{model.source}: {what} did not converge ({report()})")
 
 
 def solve_direct(model, lengths: dict, tol: float = 1e-10, max_iter: int = 50) -> PositionResult:
     """Direct position problem: the configuration with the given actuator lengths (eqs 40-59).
 
     ``lengths`` maps actuator ids to lengths (m); every other rod keeps its current length.
-    Starts from ``model.coords`` (nearest assembly branch). Converged when every rod length is
-    within ``tol · ℓ`` of its target (ℓ: mean rod length). Raises SingularStructureError for a
-    mechanism, ConvergenceError when the lengths cannot be reached, ModelError for a length
-    that is not positive, outside the actuator's bounds, or given to a rod that is no actuator.
+    Starts from ``model.coords`` (nearest assembly branch); Newton with the safeguarded
+    Hessian of the module docstring. Converged when every rod length is within ``tol · ℓ``
+    of its target (ℓ: mean rod length). Raises SingularStructureError for a mechanism,
+    ConvergenceError when the lengths cannot be reached, ModelError for a length that is
+    not positive, outside the actuator's bounds, or given to a rod that is no actuator.
     """
     L = _set_lengths(model, lengths, model.lengths)
-    return _direct_newton(model, L, tol, max_iter)
+    what = "direct position problem"
+    return _Direct(model, what).newton(model.coords, L, tol, max_iter, what)
 
 
 def solve_direct_sequence(model, settings: list, tol: float = 1e-10,
@@ -293,35 +440,36 @@ def solve_direct_sequence(model, settings: list, tol: float = 1e-10,
     """Direct problems in succession; step j starts from step j−1's solution.
 
     ``settings[j]`` maps actuator ids to lengths; actuators not named keep their last length;
-    the rigid lengths are those of ``model`` throughout (no drift). A step whose Newton run
-    fails (no convergence, or a jump to a mirrored branch) is retried as 2, 4, … up to
-    ``2**max_halvings`` equal sub-steps; the iterations of all sub-steps count for the step.
-    A step that fails even so raises ConvergenceError naming the step, and stops.
+    the rigid lengths are those of ``model`` throughout (no drift). The mechanism check is
+    done once, at ``model``'s geometry. A step whose Newton run fails (no convergence, or a
+    jump to a mirrored branch) is retried as 2, 4, … up to ``2**max_halvings`` equal
+    sub-steps; the iterations of all sub-steps count for the step. A step that fails even
+    so raises ConvergenceError naming the step, and stops.
     """
+    direct = _Direct(model)
     L = model.lengths
-    current = model
+    X = model.coords
     steps = []
     for j, setting in enumerate(settings):
         target = _set_lengths(model, setting, L)
         what = f"direct position problem, step {j + 1} of {len(settings)}"
-        result = _substepped(current, L, target, tol, max_iter, max_halvings, what)
+        result = _substepped(direct, X, L, target, tol, max_iter, max_halvings, what)
         steps.append(result)
-        L = target
-        current = current.with_coords(result.x)
+        L, X = target, result.x
     nit = tuple(r.nit for r in steps)
     return SequenceResult(tuple(steps), nit, sum(nit))
 
 
-def _substepped(model, L0, L1, tol, max_iter, max_halvings, what) -> PositionResult:
-    """Reach lengths ``L1`` from the configuration of ``model`` (at ``L0``) in 1, 2, 4 … steps."""
+def _substepped(direct, X, L0, L1, tol, max_iter, max_halvings, what) -> PositionResult:
+    """Reach lengths ``L1`` from ``X`` (at lengths ``L0``) in 1, 2, 4 … steps."""
     for h in range(max_halvings + 1):
         n_sub = 2 ** h
-        current, nit = model, 0
+        current, nit = X, 0
         try:
             for k in range(1, n_sub + 1):
                 L = L0 + (L1 - L0) * (k / n_sub)
-                result = _direct_newton(current, L, tol, max_iter, what)
-                current, nit = current.with_coords(result.x), nit + result.nit
+                result = direct.newton(current, L, tol, max_iter, what)
+                current, nit = result.x, nit + result.nit
         except ConvergenceError:
             if h == max_halvings:
                 raise
@@ -334,10 +482,14 @@ def _substepped(model, L0, L1, tol, max_iter, max_halvings, what) -> PositionRes
 # inverse position problem (eqs 60-79)
 # ---------------------------------------------------------------------------------------
 
-def _target_coords(model, targets: dict):
-    """(coords with targets put in, fixed mask with target DOFs added)."""
-    X = model.coords.copy()
-    fixed = model.fixed.copy()
+def _held_nodes(model, targets: dict) -> tuple:
+    """Sorted indices of the target nodes (they are eliminated like supports)."""
+    return tuple(sorted({model.node_index(node) for node in targets}))
+
+
+def _target_coords(model, coords: np.ndarray, targets: dict) -> np.ndarray:
+    """``coords`` with the targets put in (each checked)."""
+    X = np.array(coords, dtype=float)
     for node, value in targets.items():
         k = model.node_index(node)
         value = np.asarray(value, dtype=float).ravel()
@@ -347,21 +499,20 @@ def _target_coords(model, targets: dict):
         if model.fixed[k].any() and not np.allclose(value[model.fixed[k]], X[k, model.fixed[k]]):
             raise ModelError(f"{model.source}: target of node {node!r} moves a supported direction")
         X[k] = value
-        fixed[k] = True
-    return X, fixed
+    return X
 
 
-def _independent_rods(model, rods: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _independent_rods(X, rod_nodes, rods: np.ndarray, free: np.ndarray):
     """Split rods into an independent set of constraints and the redundant rest.
 
-    Column-pivoted QR of ``(∂c/∂x)ᵀ`` (eq 71, N_free × b, dense) at the model's geometry;
-    above ``DENSE_MODE_LIMIT`` free DOFs the rods are taken as independent (not sought).
+    Column-pivoted QR of ``(∂c/∂x)ᵀ`` (eq 71, N_free × b, dense) at coordinates ``X``; above
+    ``DENSE_MODE_LIMIT`` free DOFs the rods are taken as independent (not sought).
     """
     if free.size == 0:
         return rods[:0], rods
     if rods.size == 0 or free.size > DENSE_MODE_LIMIT:
         return rods, rods[:0]
-    C_T = expanded_rod_vectors(model.coords, model.rod_nodes[rods]).tocsr()[free].toarray()
+    C_T = expanded_rod_vectors(X, rod_nodes[rods]).tocsr()[free].toarray()
     R, piv = la.qr(C_T, mode="r", pivoting=True)
     diag = np.abs(np.diag(R))
     rank = int(np.sum(diag > RANK_TOL * max(diag.max(initial=0.0), 1e-300)))
@@ -370,83 +521,86 @@ def _independent_rods(model, rods: np.ndarray, free: np.ndarray) -> tuple[np.nda
 
 
 class _Inverse:
-    """One inverse problem: springs, constraints, eliminated DOFs and tolerances."""
+    """Inverse problems on one model with one set of prescribed nodes (eqs 60-79).
 
-    def __init__(self, model, targets, L_rigid=None, tol=1e-10, max_iter=50, what=None):
+    Springs, independent constraints (found at coordinates ``X``), tolerances and the
+    assembly over the free DOFs are set up, and the start checked for a free mode, once;
+    :meth:`solve` then runs one problem from any coordinates with targets at those nodes.
+    """
+
+    def __init__(self, model, X, held: tuple, L_rigid=None, tol=1e-10, max_iter=50,
+                 what="inverse position problem"):
         self.model = model
-        self.what = what or "inverse position problem"
-        self.X0, fixed = _target_coords(model, targets)
+        fixed = model.fixed.copy()
+        fixed[list(held)] = True
         self.free = np.flatnonzero(~fixed.ravel())
         self.springs = model.rods_of_kind("actuator", "spring")
         self.rods = model.rods_of_kind("rod")
+        self.actuators = model.rods_of_kind("actuator")
         self.L = model.lengths[self.rods] if L_rigid is None else np.asarray(L_rigid, float)
-        self.D = model.lengths[self.springs]
         self.sigma = float(model.stiffness[self.springs].max()) if self.springs.size else 1.0
         self.s = model.stiffness[self.springs] / self.sigma
-        self.cons, self.redundant = _independent_rods(model, self.rods, self.free)
+        self.cons, self.redundant = _independent_rods(X, model.rod_nodes, self.rods, self.free)
         self.L_cons = self.L[np.searchsorted(self.rods, self.cons)]
+        self.held_rods = self.rods[fixed[model.rod_nodes[self.rods]].all(axis=(1, 2))]
         self.tol, self.max_iter = tol, max_iter
         self.ell = ell = float(self.L.mean()) if self.L.size else float(model.lengths.mean())
         self.eps = {"d_lambda": tol * self.sigma * ell, "constraint_sq": (tol * ell) ** 2,
                     "d_phi": tol * self.sigma * ell ** 2}
-        self._check_fixed_rods(fixed)
-        self._check_mechanism()
+        self.extent = _extent(model)
+        self._assemblies = {}
+        self._check_mechanism(X, what)
 
     # -- structure ---------------------------------------------------------------------
-    def _check_fixed_rods(self, fixed):
-        """A rigid rod between two supported / prescribed nodes must keep its length."""
-        model = self.model
-        held = self.rods[fixed[model.rod_nodes[self.rods]].all(axis=(1, 2))]
-        if not held.size:
+    def _assembly(self, bound_rods: np.ndarray) -> _Assembly:
+        """The assembly bordered by the independent rods and the actuators held at bounds."""
+        key = tuple(bound_rods.tolist())
+        if key not in self._assemblies:
+            self._assemblies[key] = _Assembly(self.model, self.free,
+                                              np.concatenate([self.cons, bound_rods]))
+        return self._assemblies[key]
+
+    def _check_mechanism(self, X, what):
+        """Refuse springs and targets that leave a free mode (B of eq 74 singular at ``X``)."""
+        if self.free.size == 0:
             return
-        l = rod_vectors(self.X0, model.rod_nodes[held])[1]
-        L = self.L[np.searchsorted(self.rods, held)]
+        local = _local_terms(X, self.model.rod_nodes)
+        D = local[0][self.springs]
+        weights = _weights(local[0], self.springs, self.s, D, self.cons, np.zeros(self.cons.size))
+        B = _newton_terms(self._assembly(np.zeros(0, dtype=np.intp)), local, weights)[1]
+        if factorize(B) is None:
+            raise SingularStructureError(
+                f"{self.model.source}: {what}: with these targets the springs and rods "
+                f"leave a free mode, or rods are redundant (B of eq 74 is singular at the start)")
+
+    def _check_held_rods(self, X0, what):
+        """A rigid rod between two supported / prescribed nodes must keep its length."""
+        if not self.held_rods.size:
+            return
+        model = self.model
+        l = rod_vectors(X0, model.rod_nodes[self.held_rods])[1]
+        L = self.L[np.searchsorted(self.rods, self.held_rods)]
         worst = int(np.argmax(np.abs(l - L)))
         if abs(l[worst] - L[worst]) > self.tol * self.ell:
             raise ConvergenceError(
-                f"{model.source}: {self.what}: target out of reach: rod "
-                f"{model.rod_ids[held[worst]]!r} joins two held nodes and would change length "
-                f"from {L[worst]:.6g} to {l[worst]:.6g} m (no iteration taken)")
-
-    def _check_mechanism(self):
-        """Refuse a model whose springs and targets leave a free mode (B singular at x0)."""
-        if self.free.size == 0:
-            return
-        B = self._bordered(sp.csr_matrix(weighted_gram(
-            self.model.coords, self.model.rod_nodes[self.springs], self.s)), self.model.coords,
-            self.cons)
-        if factorize(B) is None:
-            raise SingularStructureError(
-                f"{self.model.source}: {self.what}: with these targets the springs and rods "
-                f"leave a free mode, or rods are redundant (B of eq 74 is singular at the start)")
-
-    def _bordered(self, hess, X, cons):
-        """``B = [[∇²Λ_ff, Cᵀ], [C, 0]]`` of eq 74 over the free DOFs."""
-        W = hess.tocsr()[self.free][:, self.free]
-        C = expanded_rod_vectors(X, self.model.rod_nodes[cons]).tocsr()[self.free].T
-        m = cons.size
-        return sp.bmat([[W, C.T], [C, sp.csr_matrix((m, m))]], format="csc")
+                f"{model.source}: {what}: target out of reach: rod "
+                f"{model.rod_ids[self.held_rods[worst]]!r} joins two held nodes and would change "
+                f"length from {L[worst]:.6g} to {l[worst]:.6g} m (no iteration taken)")
 
     # -- Newton ------------------------------------------------------------------------
-    def newton(self, X, bounds: dict, lam0=None):
+    def newton(self, X, D, bounds: dict, lam0, what):
         """Newton on eq 69 from coordinates ``X`` with bound constraints {rod: length}."""
         model, free = self.model, self.free
         bound_rods = np.array(sorted(bounds), dtype=np.intp)
-        cons = np.concatenate([self.cons, bound_rods])
+        asm = self._assembly(bound_rods)
+        cons = asm.border
         Lc = np.concatenate([self.L_cons, [bounds[i] for i in bound_rods]])
         checked = np.concatenate([self.rods, bound_rods])
         Lchk = np.concatenate([self.L, [bounds[i] for i in bound_rods]])
         lam = np.zeros(cons.size) if lam0 is None else np.array(lam0, dtype=float)
-        x = X.ravel().copy()
-        n, dim = model.n_nodes, model.dim
+        X = np.array(X, dtype=float)
+        x = X.reshape(-1)
         hist = {"phi": [], "constraint_sq": [], "d_lambda": [], "step_norm": []}
-
-        def evaluate(x):
-            Xk = x.reshape(n, dim)
-            terms = _newton_terms(model, Xk, self.springs, self.s, self.D, cons, Lc, lam)
-            dD = terms[2] - self.D
-            _, l, _ = rod_vectors(Xk, model.rod_nodes[checked])
-            return terms, 0.5 * float(self.s @ dD ** 2), float(np.sum((l - Lchk) ** 2))
 
         def report():
             if not hist["phi"]:
@@ -455,45 +609,53 @@ class _Inverse:
                     f"max multiplier change = {hist['d_lambda'][-1]:.3g}, "
                     f"phi = {hist['phi'][-1]:.3g} after {len(hist['phi'])} iterations")
 
-        terms, phi, _ = evaluate(x)
+        local = _local_terms(X, model.rod_nodes)
+        phi = 0.5 * float(self.s @ (local[0][self.springs] - D) ** 2)
         for k in range(1, self.max_iter + 1):
-            grad, hess, _, c = terms
-            lu = factorize(self._bordered(hess, x.reshape(n, dim), cons))
-            if lu is None:
+            grad, B = _newton_terms(asm, local, _weights(local[0], self.springs, self.s, D,
+                                                         cons, lam))
+            factor = factorize(B)
+            if factor is None:
                 raise ConvergenceError(
-                    f"{model.source}: {self.what}: B (eq 74) became singular at iteration {k}: "
+                    f"{model.source}: {what}: B (eq 74) became singular at iteration {k}: "
                     f"a target out of reach or a singular position ({report()})")
-            dq = lu.solve(-np.concatenate([grad[free], c]))
+            dq = factor.solve(-np.concatenate([grad, local[0][cons] - Lc]))
             step, dlam = dq[:free.size], dq[free.size:]
-            _check_step(model, self.what, step, k, report)
+            norm = _check_step(model, self.extent, what, step, k, report)
             x[free] += step
             lam = lam + dlam
-            terms, phi_new, csq = evaluate(x)
+            local = _local_terms(X, model.rod_nodes)
+            phi_new = 0.5 * float(self.s @ (local[0][self.springs] - D) ** 2)
+            csq = float(np.sum((local[0][checked] - Lchk) ** 2))
             crit = {"d_lambda": self.sigma * float(np.abs(dlam).max(initial=0.0)),
                     "constraint_sq": csq, "d_phi": self.sigma * abs(phi_new - phi)}
             phi = phi_new
             hist["phi"].append(self.sigma * phi)
             hist["constraint_sq"].append(csq)
             hist["d_lambda"].append(crit["d_lambda"])
-            hist["step_norm"].append(float(np.abs(step).max(initial=0.0)))
+            hist["step_norm"].append(norm)
             met = {key: crit[key] < self.eps[key] for key in crit}
             if all(met.values()):
-                return x.reshape(n, dim).copy(), lam, crit, k, hist
+                return X, lam, crit, k, hist
             if met["d_lambda"] and met["d_phi"] and hist["step_norm"][-1] < self.tol * self.ell:
-                raise ConvergenceError(f"{model.source}: {self.what} stalled with rod lengths "
+                raise ConvergenceError(f"{model.source}: {what} stalled with rod lengths "
                                        f"still wrong: a target out of reach ({report()})")
-        raise ConvergenceError(f"{model.source}: {self.what} did not converge in "
+        raise ConvergenceError(f"{model.source}: {what} did not converge in "
                                f"{self.max_iter} iterations ({report()})")
 
-    def solve(self) -> InverseResult:
-        """Newton, then the active set of actuator bounds until none is violated (see module)."""
+    def solve(self, coords, targets: dict, what="inverse position problem") -> InverseResult:
+        """From ``coords`` (the springs' rest lengths ``D``) to ``targets``: Newton, then the
+        active set of actuator bounds until none is violated (see module)."""
         model = self.model
+        X = _target_coords(model, coords, targets)
+        self._check_held_rods(X, what)
+        D = rod_vectors(coords, model.rod_nodes[self.springs])[1]
         lo, hi = model.min_length, model.max_length
         bounds: dict[int, float] = {}
-        X, lam, nit = self.X0, None, 0
+        lam, nit = None, 0
         hist_all = {"phi": [], "constraint_sq": [], "d_lambda": [], "step_norm": []}
         for _ in range(2 * self.springs.size + 1):
-            X, lam, crit, k, hist = self.newton(X, bounds, lam)
+            X, lam, crit, k, hist = self.newton(X, D, bounds, lam, what)
             nit += k
             for key in hist_all:
                 hist_all[key] += hist[key]
@@ -503,30 +665,29 @@ class _Inverse:
             wrong = [i for i, lb in zip(bound_rods, lam_b)
                      if (bounds[i] == lo[i] and lb > 0) or (bounds[i] == hi[i] and lb < 0)]
             tol_len = self.tol * self.ell
-            act = model.rods_of_kind("actuator")
-            new = {i: (lo[i] if l[i] < lo[i] else hi[i]) for i in act
+            new = {i: (lo[i] if l[i] < lo[i] else hi[i]) for i in self.actuators
                    if i not in bounds and (l[i] < lo[i] - tol_len or l[i] > hi[i] + tol_len)}
             if not wrong and not new:
-                return self._result(X, l, lam, crit, nit, bounds, hist_all)
+                return self._result(X, l, D, lam, crit, nit, bounds, hist_all)
             carried = dict(zip(bound_rods.tolist(), lam_b))
             for i in wrong:
                 del bounds[i]
             bounds.update(new)
             lam = np.concatenate([lam[:self.cons.size],
                                   [carried.get(i, 0.0) for i in sorted(bounds)]])
-        raise ConvergenceError(f"{model.source}: {self.what}: the actuator bounds did not settle "
+        raise ConvergenceError(f"{model.source}: {what}: the actuator bounds did not settle "
                                f"(active: {', '.join(model.rod_ids[i] for i in bounds)})")
 
-    def _result(self, X, l, lam, crit, nit, bounds, hist) -> InverseResult:
+    def _result(self, X, l, D, lam, crit, nit, bounds, hist) -> InverseResult:
         model = self.model
         ids = model.rod_ids
         lam_rods = np.zeros(model.n_rods)
         lam_rods[self.cons] = self.sigma * lam[:self.cons.size]
         bound_rods = sorted(bounds)
-        dD = l[self.springs] - self.D
+        dD = l[self.springs] - D
         return InverseResult(
             x=X, lengths=l,
-            actuator_lengths={ids[i]: float(l[i]) for i in model.rods_of_kind("actuator")},
+            actuator_lengths={ids[i]: float(l[i]) for i in self.actuators},
             multipliers={ids[i]: float(lam_rods[i]) for i in self.rods},
             converged=True, nit=nit,
             phi=0.5 * self.sigma * float(self.s @ dD ** 2),
@@ -547,7 +708,10 @@ def solve_inverse(model, targets: dict, tol: float = 1e-10, max_iter: int = 50) 
     and actuator bounds. Raises SingularStructureError when the springs and targets leave a
     free mode, ConvergenceError when a target is out of reach.
     """
-    return _Inverse(model, targets, tol=tol, max_iter=max_iter).solve()
+    _target_coords(model, model.coords, targets)      # the targets checked before the set-up
+    inverse = _Inverse(model, model.coords, _held_nodes(model, targets), tol=tol,
+                       max_iter=max_iter)
+    return inverse.solve(model.coords, targets)
 
 
 def solve_inverse_sequence(model, targets: list, tol: float = 1e-10,
@@ -557,15 +721,23 @@ def solve_inverse_sequence(model, targets: list, tol: float = 1e-10,
     At each step the springs' nominal lengths ``D_i`` are their lengths at the previous
     solution (each step minimizes the actuator movement from the last position) and the
     multipliers restart at 0 (with ``D`` reset no spring is loaded); the rigid lengths are
-    those of ``model`` throughout. A failing step raises ConvergenceError naming the step.
+    those of ``model`` throughout. The set-up and checks of :class:`_Inverse` are done once
+    per set of target nodes, at the first step that uses it. A failing step raises
+    ConvergenceError naming the step.
     """
     L = model.lengths[model.rods_of_kind("rod")]
-    current = model
+    X = model.coords
+    structures = {}
     steps = []
     for j, target in enumerate(targets):
         what = f"inverse position problem, step {j + 1} of {len(targets)}"
-        result = _Inverse(current, target, L_rigid=L, tol=tol, max_iter=max_iter, what=what).solve()
+        held = _held_nodes(model, target)
+        if held not in structures:
+            _target_coords(model, X, target)
+            structures[held] = _Inverse(model, X, held, L_rigid=L, tol=tol, max_iter=max_iter,
+                                        what=what)
+        result = structures[held].solve(X, target, what)
         steps.append(result)
-        current = current.with_coords(result.x)
+        X = result.x
     nit = tuple(r.nit for r in steps)
     return SequenceResult(tuple(steps), nit, sum(nit))
