@@ -6,11 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from trusses import warren
+from trusses import benchmark_module, warren
 
 from vgtcore import load_model
-from vgtcore.position import solve_direct
-from vgtcore.reduced import ReducedPair
 from placement.exact import PoolBound, weakest_pool_order
 from placement.ga import GAState, GeneticSearch, evaluation_budget
 from placement.scenarios import PlacementError, build_scenarios
@@ -24,25 +22,6 @@ SMALL_GA = dict(population=40, generations=80, stall=30)
 def warren8():
     model = load_model(MODELS / "warren8.toml")
     return {obj: build_scenarios(model, objective=obj, n_jobs=1) for obj in ("energy", "points")}
-
-
-def vgt_configurations():
-    """12 configurations of vgt4: the direct problem on the reduced model (nominal, each
-    actuator at its min and max stroke, and three combinations), then the full model placed."""
-    full = load_model(MODELS / "vgt4.toml")
-    reduced = load_model(MODELS / "vgt4_reduced.toml")
-    pair = ReducedPair(full, reduced)
-    acts = [reduced.rod_ids[i] for i in reduced.rods_of_kind("actuator")]
-    ends = {a: (reduced.min_length[reduced.rod_index(a)], reduced.max_length[reduced.rod_index(a)])
-            for a in acts}
-    settings = {"nominal": {}}
-    for a in acts:
-        settings[f"{a}_min"] = {a: ends[a][0]}
-        settings[f"{a}_max"] = {a: ends[a][1]}
-    settings["all_min"] = {a: ends[a][0] for a in acts}
-    settings["a12_max_a34_min"] = {a: ends[a][0 if a in ("a3", "a4") else 1] for a in acts}
-    settings["a12_min_a34_max"] = {a: ends[a][1 if a in ("a3", "a4") else 0] for a in acts}
-    return full, {name: pair.place(solve_direct(reduced, s).x).model for name, s in settings.items()}
 
 
 @pytest.mark.parametrize("objective", ["energy", "points"])
@@ -184,7 +163,7 @@ def test_random_baseline_and_bad_requests(warren8):
 
 @pytest.fixture(scope="module")
 def vgt_problem():
-    full, configs = vgt_configurations()
+    full, configs = benchmark_module("vgt4_configurations").vgt4_configurations()
     sc = build_scenarios(full, configs, objective="energy", n_jobs=1)
     assert sc.n_configurations >= 10 and sc.n_loads >= 3 and sc.n_candidates == 93
     return Problem(sc, 4)

@@ -4,21 +4,16 @@ Checked against a dense solve built independently from H diag(EA/L) Hᵀ, for on
 many right-hand sides (the blocked path), and on mechanisms large enough to take the path.
 """
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from trusses import benchmark_module
 
 from vgtcore import SingularStructureError, Statics
 from vgtcore.geometry import expanded_rod_vectors
 from vgtcore.model import model_from_arrays
 from vgtcore.statics import BLOCKED_RHS, SUPERLU_LIMIT
 
-_spec = importlib.util.spec_from_file_location(
-    "lattice", Path(__file__).parents[1] / "studies" / "benchmarks" / "lattice.py")
-lattice = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(lattice)
+lattice = benchmark_module("lattice")
 
 
 def _dense_reference(model):

@@ -1,5 +1,9 @@
 """Small truss models built in code for the tests (independent of the bundled model files)."""
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from vgtcore import model_from_dict
@@ -74,3 +78,15 @@ def tower3d(levels=2, seed=0):
         "loads": loads,
         "precision_points": [{"node": f"n{top}0"}, {"node": f"n{top}1", "dofs": ["z"]}],
     }, source="tower-test")
+
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "studies" / "benchmarks"
+
+
+def benchmark_module(name: str):
+    """Import ``studies/benchmarks/<name>.py`` (shared model generators and configurations)."""
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+        sys.modules[name] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules[name])
+    return sys.modules[name]

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from objective_throughput import configurations
+from vgt4_configurations import vgt4_configurations
 from placement.scenarios import build_scenarios
 from placement.search import Problem, search
 
@@ -76,7 +76,7 @@ def ga_rows(problem: Problem, optimum: float, seeds: int, method: str, options: 
 
 def main(seeds: int = 20) -> pd.DataFrame:
     started = time.perf_counter()
-    full, models = configurations()
+    full, models = vgt4_configurations()
     sc = build_scenarios(full, models, objective="energy")
     problem = Problem(sc, U)
     total = math.comb(sc.n_candidates, U)

@@ -28,36 +28,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vgtcore import Statics, load_model
+from vgtcore import Statics
 from vgtcore.correction import correct
-from vgtcore.position import solve_direct
-from vgtcore.reduced import ReducedPair
 from placement.objective import Objective
 from placement.scenarios import build_scenarios
+from vgt4_configurations import vgt4_configurations
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "studies" / "models"
 OUT = ROOT / "results" / "benchmarks" / "objective_throughput.csv"
 BATCH = {4: 60_000, 8: 20_000, 12: 8_000}     # placements per batched timing
 NAIVE = 10                                     # placements timed naively (× 36 scenarios)
-
-
-def configurations():
-    """The 12 placed configurations of vgt4 (see the module docstring)."""
-    full = load_model(MODELS / "vgt4.toml")
-    reduced = load_model(MODELS / "vgt4_reduced.toml")
-    pair = ReducedPair(full, reduced)
-    acts = [reduced.rod_ids[i] for i in reduced.rods_of_kind("actuator")]
-    ends = {a: (reduced.min_length[reduced.rod_index(a)], reduced.max_length[reduced.rod_index(a)])
-            for a in acts}
-    settings = {"nominal": {}}
-    for a in acts:
-        settings[f"{a}_min"] = {a: ends[a][0]}
-        settings[f"{a}_max"] = {a: ends[a][1]}
-    settings["all_min"] = {a: ends[a][0] for a in acts}
-    settings["a12_max_a34_min"] = {a: ends[a][0 if a in ("a3", "a4") else 1] for a in acts}
-    settings["a12_min_a34_max"] = {a: ends[a][1 if a in ("a3", "a4") else 0] for a in acts}
-    return full, {name: pair.place(solve_direct(reduced, s).x).model for name, s in settings.items()}
 
 
 def batched_rate(objective: Objective, X: np.ndarray, repeats: int = 3) -> float:
@@ -83,7 +64,7 @@ def naive(models: dict, sc, X: np.ndarray):
 
 
 def main(quick: bool = False) -> pd.DataFrame:
-    full, models = configurations()
+    full, models = vgt4_configurations()
     t = time.perf_counter()
     sc = build_scenarios(full, models, objective="energy")
     precompute = time.perf_counter() - t
