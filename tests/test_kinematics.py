@@ -158,7 +158,7 @@ def test_factorize_solves_and_refuses_singular_or_indefinite(sparse):
     singular matrix, and with ``spd=True`` also for an indefinite one."""
     from scipy import sparse as sps
 
-    from vgtcore.kinematics import factorize
+    from vgtcore.linalg import factorize
 
     rng = np.random.default_rng(0)
     Q = np.linalg.qr(rng.standard_normal((8, 8)))[0]

@@ -79,7 +79,7 @@ import scipy.sparse as sp
 
 from .errors import ConvergenceError, ModelError, SingularStructureError
 from .geometry import expanded_rod_vectors, rod_dofs, rod_vectors
-from .kinematics import factorize
+from .linalg import factorize
 from .statics import DENSE_MODE_LIMIT
 
 #: relative pivot below which a constraint row is dependent in the rank-revealing QR
