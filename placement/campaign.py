@@ -121,7 +121,8 @@ def run_campaign(study, output=None, resume: bool = False, force: bool = False,
     backend = backend or study.backend
     base = study.path.parent
     hashes = {os.path.relpath(p, base): h for p, h in input_hashes(study.inputs).items()}
-    ckpt, resuming = prepare_output(out, hashes, force=force, resume=resume)
+    # absolute: workers in another working folder (dask) save GA states into it too
+    ckpt, resuming = prepare_output(out.absolute(), hashes, force=force, resume=resume)
     bar = _Progress(quiet)
     with parallel.backend(backend, scheduler):
         configs = _configurations(study, ckpt, bar)
@@ -208,26 +209,39 @@ def _configuration_form(name: str, model, candidates: tuple, load_sets: tuple,
     return s.Phi[0], s.g[0], s.twoV[0]
 
 
+def _chunk_forms(names: tuple, model, coords: np.ndarray, candidates: tuple, load_sets: tuple,
+                 objective: str) -> dict:
+    """Phi, g, twoV of a chunk of configurations (node coordinates ``coords``), stacked; one
+    task, so that the model is shipped once per chunk."""
+    got = [_configuration_form(n, model.with_coords(x), candidates, load_sets, objective)
+           for n, x in zip(names, coords)]
+    return {key: np.stack([g[j] for g in got]) for j, key in enumerate(("Phi", "g", "twoV"))}
+
+
 def _precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar) -> ScenarioSet:
+    """The scenario set: each chunk of :data:`CHUNK` configurations missing from the
+    checkpoint is one task, all of them in one parallel call; a chunk is saved as soon as it
+    and those before it are done."""
     model = study.model
     M = len(configs.names)
     candidates = tuple(model.rod_ids[i] for i in study.candidates)
+    chunks = [slice(start, min(start + CHUNK, M)) for start in range(0, M, CHUNK)]
+    names = [f"precompute_{k:04d}" for k in range(len(chunks))]
+    todo = [not ckpt.has(name, "npz") for name in names]
+    computed = parallel.parallel_imap(
+        _chunk_forms, [(configs.names[c], model, configs.coords[c], candidates, study.loads,
+                        study.objective) for c, missing in zip(chunks, todo) if missing],
+        n_jobs=n_jobs)
     parts = []
     with bar(M, "precompute") as progress:
-        for k, start in enumerate(range(0, M, CHUNK)):
-            name = f"precompute_{k:04d}"
-            idx = range(start, min(start + CHUNK, M))
-            if ckpt.has(name, "npz"):
-                d = ckpt.load_npz(name)
-            else:
-                tasks = [(configs.names[i], model.with_coords(configs.coords[i]), candidates,
-                          study.loads, study.objective) for i in idx]
-                got = parallel.parallel_map(_configuration_form, tasks, n_jobs=n_jobs)
-                d = {key: np.stack([g[j] for g in got]) for j, key in
-                     enumerate(("Phi", "g", "twoV"))}
+        for c, name, missing in zip(chunks, names, todo):
+            if missing:
+                d = next(computed)
                 ckpt.save_npz(name, **d)
+            else:
+                d = ckpt.load_npz(name)
             parts.append(d)
-            progress.update(len(idx))
+            progress.update(c.stop - c.start)
     rods = np.asarray(study.candidates, dtype=np.intp)
     return ScenarioSet(objective=study.objective,
                        Phi=np.concatenate([p["Phi"] for p in parts]),

@@ -25,8 +25,9 @@ BACKENDS = ("loky", "threading", "dask")
 
 
 def effective_jobs(n_jobs, n_tasks: int) -> int:
-    """Workers to use for ``n_tasks`` tasks: ``None`` or -1 means every core, ``-k`` all but
-    k−1, never more than the tasks."""
+    """Workers to use for ``n_tasks`` tasks: ``None`` or -1 means every core (with the dask
+    backend: every worker thread of the cluster), ``-k`` all but k−1, never more than the
+    tasks."""
     if n_jobs is None:
         n_jobs = -1
     n_jobs = int(n_jobs)
@@ -34,7 +35,7 @@ def effective_jobs(n_jobs, n_tasks: int) -> int:
         from .scenarios import PlacementError
         raise PlacementError("n_jobs must not be 0 (use 1 for serial, -1 for every core)")
     if n_jobs < 0:
-        n_jobs = max(joblib.cpu_count() + 1 + n_jobs, 1)
+        n_jobs = max(joblib.effective_n_jobs(n_jobs), 1)     # asks the active backend
     return max(min(n_jobs, n_tasks), 1)
 
 
@@ -44,11 +45,18 @@ def parallel_map(func, arg_tuples, n_jobs=None) -> list:
     ``func`` must be a module-level function (it is pickled for process and dask workers).
     With one effective worker the tasks run in this process without a pool.
     """
+    return list(parallel_imap(func, arg_tuples, n_jobs))
+
+
+def parallel_imap(func, arg_tuples, n_jobs=None):
+    """The results of :func:`parallel_map` as an iterator, in order: each one as soon as it
+    and those before it are done, while the workers go on with the next tasks."""
     arg_tuples = list(arg_tuples)
     jobs = effective_jobs(n_jobs, len(arg_tuples))
     if jobs == 1:
-        return [func(*args) for args in arg_tuples]
-    return joblib.Parallel(n_jobs=jobs)(joblib.delayed(func)(*args) for args in arg_tuples)
+        return (func(*args) for args in arg_tuples)
+    return joblib.Parallel(n_jobs=jobs, return_as="generator")(
+        joblib.delayed(func)(*args) for args in arg_tuples)
 
 
 @contextmanager

@@ -12,8 +12,10 @@ over the candidate rods. :class:`ScenarioSet` stacks them: ``Phi`` (M, c, c), ``
 ``twoV`` (M, L). It is all that the placement methods consume: plain arrays and labels,
 picklable and cheap to ship to parallel workers.
 
-Configurations are computed in parallel with joblib (:func:`placement.parallel.parallel_map`);
-workers only read their arguments.
+Configurations are computed in parallel with joblib (:func:`placement.parallel.parallel_map`),
+a few chunks of configurations per worker (:data:`TASKS_PER_WORKER`): one configuration of a
+small model is a millisecond of work, less than what a process pool spends to ship a task.
+Workers only read their arguments.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from vgtcore.correction import OBJECTIVES
 from vgtcore.errors import ModelError, VGTError
@@ -29,7 +32,11 @@ from vgtcore.influence import Influence, QuadraticForm
 from vgtcore.model import Model
 from vgtcore.statics import Statics
 
-from .parallel import parallel_map
+from .parallel import effective_jobs, parallel_map
+
+#: chunks of configurations per worker in :func:`build_scenarios` (more than one, so that
+#: configurations of unequal cost still keep every worker busy)
+TASKS_PER_WORKER = 4
 
 
 class PlacementError(VGTError, ValueError):
@@ -224,6 +231,18 @@ def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: 
     return form.Phi, form.g, form.twoV
 
 
+def _configuration_forms(names, models, candidates: np.ndarray, loads: dict, objective: str):
+    """(Phi, g, twoV) of several configurations, stacked (one joblib task).
+
+    BLAS runs on one thread here, in the main process as in every worker: a multi-threaded
+    matrix product sums in another order, and the results must not depend on n_jobs.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        parts = [_configuration_form(n, m, candidates, loads, objective)
+                 for n, m in zip(names, models)]
+    return tuple(np.stack(arrays) for arrays in zip(*parts))
+
+
 def build_scenarios(model: Model, configurations=None, loads=None, objective: str = "energy",
                     candidates=None, exclude=None, n_jobs=None) -> ScenarioSet:
     """Precompute the scenario set of ``model`` (see the module docstring).
@@ -239,12 +258,13 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     rods = candidate_rods(model, candidates, exclude)
     confs = configuration_models(model, configurations)
     sets = load_sets(model, loads)
-    parts = parallel_map(_configuration_form,
-                         [(name, conf, rods, sets, objective) for name, conf in confs.items()],
-                         n_jobs=n_jobs)
-    Phi = np.stack([p[0] for p in parts])
-    g = np.stack([p[1] for p in parts])
-    twoV = np.stack([p[2] for p in parts])
+    names, models = list(confs), list(confs.values())
+    tasks = min(len(names), TASKS_PER_WORKER * effective_jobs(n_jobs, len(names)))
+    chunks = np.array_split(np.arange(len(names)), tasks)
+    parts = parallel_map(_configuration_forms,
+                         [([names[i] for i in c], [models[i] for i in c], rods, sets, objective)
+                          for c in chunks], n_jobs=n_jobs)
+    Phi, g, twoV = (np.concatenate(arrays) for arrays in zip(*parts))
     return ScenarioSet(objective=objective, Phi=Phi, g=g, twoV=twoV,
                        configurations=tuple(confs), loads=tuple(sets),
                        candidates=tuple(model.rod_ids[i] for i in rods), rod_indices=rods,

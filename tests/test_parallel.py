@@ -72,3 +72,15 @@ def test_effective_jobs_and_backend_errors():
         with parallel.backend("loky", "tcp://127.0.0.1:8786"):
             pass
     assert parallel.parallel_map(divmod, [(7, 2), (9, 4)], n_jobs=1) == [(3, 1), (2, 1)]
+
+
+def test_vgt_precompute_is_bit_identical_for_one_and_two_jobs():
+    """93×92×93 products: with multi-threaded BLAS in one run and single-threaded workers in the
+    other, 4 % of Φ differed in the last bits before BLAS was pinned to one thread."""
+    from trusses import benchmark_module
+
+    full, configs = benchmark_module("vgt4_configurations").vgt4_configurations()
+    one = build_scenarios(full, configs, n_jobs=1)
+    two = build_scenarios(full, configs, n_jobs=2)
+    for key in ("Phi", "g", "twoV"):
+        np.testing.assert_array_equal(getattr(one, key), getattr(two, key))

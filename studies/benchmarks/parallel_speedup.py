@@ -1,0 +1,209 @@
+"""Parallel speedup of the paper_vgt campaign: precompute and search with n_jobs = 1 and 2.
+
+Run from anywhere: ``python studies/benchmarks/parallel_speedup.py [--repeat 3]``; writes
+``results/benchmarks/parallel_speedup.csv`` (phase, n_jobs, seconds, speedup, identical, ...).
+
+The phases of ``vgt place studies/paper_vgt.toml``, driven through the placement API as
+:func:`placement.campaign.run_campaign` drives them (joblib's loky backend, 2 workers):
+
+* the 81 configurations are solved once (direct problem on the reduced model, not timed);
+* ``precompute`` — :func:`placement.scenarios.build_scenarios`: Statics (eq 1) and the
+  energy form (Φ, g, 2V, eqs 22-27) of every configuration, 93 candidate rods, 3 load sets;
+* ``precompute_campaign`` — the campaign's own precompute (chunks of 8 configurations, each
+  saved to the checkpoint folder as it arrives);
+* ``search_ga`` — the campaign's checkpointed GA (:func:`placement.campaign.run_ga_checkpointed`)
+  at u = 12 with the study's settings: 3 starts of 100 × 250 (stall 60), in parallel over
+  the starts;
+* ``search_exhaustive`` — ``exhaustive`` at u = 3 (C(93, 3) = 129,766 sets) in blocks of
+  16,384 sets, in parallel over the blocks (not a method of the study; ``bnb`` and the
+  study's greedy+swap and random have no parallel part and are not timed);
+* ``calibration_long`` / ``calibration_short`` — CPU-bound pure-Python tasks that need no
+  data: 4 of ~0.1 s (the speedup the machine allows at that moment; it is shared with other
+  jobs), and 8 of ~12 ms, the size and number of the precompute's tasks (what joblib and
+  loky's fixed costs leave of it at that granularity).
+
+Each time is the best of ``repeat`` runs (more, up to 20, while the runs of a phase sum to
+under 2 s), n_jobs = 1 and 2 alternating, the loky workers warm (started by the first
+parallel call of the script, timed as ``precompute_cold``: spawning two processes and
+importing numpy, scipy and vgtcore in them). ``identical``: every
+run gave the result of the first serial run, bit for bit (Φ, g, 2V arrays; links,
+objective, evaluations and history of a search). BLAS runs on one thread per process
+(``OPENBLAS_NUM_THREADS=1`` unless set): loky gives each of its workers one thread, and a
+serial run with a threaded BLAS would measure OpenBLAS's threading of the 93 × 92 × 93
+products of the energy form instead of the parallel campaign.
+
+Target (issue 6): ≥ 1.7× on 2 cores for the precompute.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")        # before numpy is imported (see the docstring)
+
+import argparse                                                       # noqa: E402
+import itertools                                                      # noqa: E402
+import math                                                           # noqa: E402
+import tempfile                                                       # noqa: E402
+import time                                                           # noqa: E402
+from pathlib import Path                                              # noqa: E402
+
+import numpy as np                                                    # noqa: E402
+import pandas as pd                                                   # noqa: E402
+
+from placement import campaign, parallel                              # noqa: E402
+from placement.outputs import Checkpoint                              # noqa: E402
+from placement.scenarios import TASKS_PER_WORKER, build_scenarios     # noqa: E402
+from placement.search import Problem, search                          # noqa: E402
+from placement.study import load_study                                # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDY = ROOT / "studies" / "paper_vgt.toml"
+OUT = ROOT / "results" / "benchmarks" / "parallel_speedup.csv"
+JOBS = 2
+GA_U, EXHAUSTIVE_U, EXHAUSTIVE_BLOCK = 12, 3, 16_384
+MORE_WHILE, MAX_RUNS = 2.0, 20          # more runs while a phase's sum is under 2 s
+#: (tasks, iterations of each) of the calibration phases: 4 × ~0.1 s and 8 × ~12 ms
+CALIBRATION = {"calibration_long": (4, 3_000_000), "calibration_short": (8, 400_000)}
+
+
+def spin(n: int) -> int:
+    """A CPU-bound pure-Python task (holds the GIL, needs no data)."""
+    total = 0
+    for i in range(n):
+        total += i
+    return total
+
+
+class Phase:
+    """One timed phase: ``run(n_jobs)`` returns (result, tasks); ``same(a, b)`` compares."""
+
+    def __init__(self, name: str, detail: str, run, same):
+        self.name, self.detail, self.run, self.same = name, detail, run, same
+
+
+def same_scenarios(a, b) -> bool:
+    return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("Phi", "g", "twoV"))
+
+
+def same_search(a, b) -> bool:
+    return (a.links == b.links and a.objective == b.objective
+            and a.evaluations == b.evaluations and a.history.equals(b.history))
+
+
+def phases(study, work: Path) -> list[Phase]:
+    """The timed phases of the paper_vgt campaign (configurations solved here, untimed);
+    checkpoint folders go under ``work``."""
+    bar = campaign._Progress(quiet=True)
+    configs = campaign._configurations(study, Checkpoint(work / "configurations"), bar)
+    model = study.model
+    if any(ls.cases != {ls.name: 1.0} for ls in study.loads):
+        raise AssertionError("the benchmark expects the study's load sets to be its load cases")
+    confs = {n: model.with_coords(x) for n, x in zip(configs.names, configs.coords)}
+    candidates = [model.rod_ids[i] for i in study.candidates]
+    scenarios = build_scenarios(model, confs, candidates=candidates, n_jobs=1)
+    M, L, c = scenarios.Phi.shape[0], scenarios.n_loads, scenarios.n_candidates
+    runs = itertools.count()
+
+    def fresh(name: str) -> Checkpoint:
+        """An empty checkpoint folder per run (a filled one would be resumed from)."""
+        return Checkpoint(work / f"{name}_{next(runs)}")
+
+    def precompute(n_jobs):
+        sc = build_scenarios(model, confs, candidates=candidates, n_jobs=n_jobs)
+        return sc, min(M, TASKS_PER_WORKER * n_jobs)
+
+    def precompute_campaign(n_jobs):
+        sc = campaign._precompute(study, configs, fresh("precompute"), n_jobs, bar)
+        return sc, math.ceil(M / campaign.CHUNK)
+
+    ga_options = {k: v for k, v in study.options["ga"].items()
+                  if k not in campaign.CAMPAIGN_OPTIONS}
+    ga_problem = Problem(scenarios, GA_U, study.aggregate)
+
+    def search_ga(n_jobs):
+        r = campaign.run_ga_checkpointed(ga_problem, campaign.run_seed(study, "ga", GA_U),
+                                         ga_options, fresh("ga"), f"ga_u{GA_U}",
+                                         campaign.CHECKPOINT_EVERY, None, n_jobs)
+        return r, ga_options["starts"]
+
+    ex_problem = Problem(scenarios, EXHAUSTIVE_U, study.aggregate)
+
+    def search_exhaustive(n_jobs):
+        r = search(ex_problem, "exhaustive", n_jobs=n_jobs, block=EXHAUSTIVE_BLOCK)
+        return r, r.info["blocks"]
+
+    def calibration(tasks: int, n: int):
+        return lambda n_jobs: (parallel.parallel_map(spin, [(n,)] * tasks, n_jobs=n_jobs), tasks)
+
+    forms = f"{M} configurations × {L} load sets, {c} candidates"
+    return [
+        Phase("precompute", f"build_scenarios: {forms}", precompute, same_scenarios),
+        Phase("precompute_campaign", f"campaign precompute, chunks of {campaign.CHUNK}, "
+              f"checkpointed: {forms}", precompute_campaign, same_scenarios),
+        Phase("search_ga", f"checkpointed GA u = {GA_U}: {ga_options['starts']} starts of "
+              f"{ga_options['population']} × {ga_options['generations']}", search_ga,
+              same_search),
+        Phase("search_exhaustive", f"exhaustive u = {EXHAUSTIVE_U}, blocks of "
+              f"{EXHAUSTIVE_BLOCK:,} sets", search_exhaustive, same_search),
+    ] + [Phase(name, f"{tasks} pure-Python CPU tasks of {n:,} additions", calibration(tasks, n),
+               lambda a, b: a == b) for name, (tasks, n) in CALIBRATION.items()]
+
+
+def timed(phase: Phase, n_jobs: int):
+    started = time.perf_counter()
+    result, tasks = phase.run(n_jobs)
+    return time.perf_counter() - started, result, tasks
+
+
+def measure(phase: Phase, repeat: int) -> list[dict]:
+    """Rows for n_jobs = 1 and JOBS: best of ``repeat`` (or more) alternating runs each."""
+    seconds = {1: [], JOBS: []}
+    reference, identical, tasks = None, {1: True, JOBS: True}, {}
+    while len(seconds[1]) < repeat or (len(seconds[1]) < MAX_RUNS and
+                                       sum(seconds[1]) + sum(seconds[JOBS]) < MORE_WHILE):
+        for n_jobs in (1, JOBS):
+            t, result, tasks[n_jobs] = timed(phase, n_jobs)
+            seconds[n_jobs].append(t)
+            if reference is None:
+                reference = result
+            identical[n_jobs] &= bool(phase.same(reference, result))
+    serial = min(seconds[1])
+    return [{"phase": phase.name, "n_jobs": n, "seconds": min(seconds[n]),
+             "speedup": serial / min(seconds[n]), "identical": identical[n],
+             "tasks": tasks[n], "runs": len(seconds[n]), "detail": phase.detail}
+            for n in (1, JOBS)]
+
+
+def main(repeat: int = 3) -> pd.DataFrame:
+    started = time.perf_counter()
+    study = load_study(STUDY)
+    rows = []
+    with parallel.backend("loky"), tempfile.TemporaryDirectory() as work:
+        todo = phases(study, Path(work))
+        first = todo[0]
+        cold, cold_result, cold_tasks = timed(first, JOBS)   # spawns the loky workers
+        for phase in todo:
+            rows += measure(phase, repeat)
+            print(f"{phase.name}: {rows[-1]['speedup']:.2f}x", flush=True)
+        serial = rows[0]
+        rows.insert(2, {"phase": f"{first.name}_cold", "n_jobs": JOBS, "seconds": cold,
+                        "speedup": serial["seconds"] / cold, "runs": 1, "tasks": cold_tasks,
+                        "identical": bool(first.same(first.run(1)[0], cold_result)),
+                        "detail": "first parallel call: starts the 2 loky workers"})
+    frame = pd.DataFrame(rows)
+    frame.insert(5, "blas_threads", os.environ["OPENBLAS_NUM_THREADS"])
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    frame.to_csv(OUT, index=False)
+    with pd.option_context("display.width", 200, "display.max_colwidth", 80):
+        print(frame.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; wrote "
+          f"{OUT.relative_to(ROOT)} in {time.perf_counter() - started:.0f} s")
+    return frame
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3, help="runs per timing (default 3)")
+    main(parser.parse_args().repeat)
