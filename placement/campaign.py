@@ -200,22 +200,15 @@ def _configurations(study: Study, ckpt, bar) -> SolvedConfigurations:
 
 # -- phase 2: precompute ----------------------------------------------------------------
 
-def _configuration_form(name: str, model, candidates: tuple, load_sets: tuple,
-                        objective: str):
-    """(Phi, g, twoV) of one configuration; load sets evaluated at its geometry (a task)."""
-    loads = {ls.name: ls.vector(model) for ls in load_sets}
-    s = build_scenarios(model, {name: model}, loads=loads, objective=objective,
-                        candidates=list(candidates), n_jobs=1)
-    return s.Phi[0], s.g[0], s.twoV[0]
-
-
 def _chunk_forms(names: tuple, model, coords: np.ndarray, candidates: tuple, load_sets: tuple,
                  objective: str) -> dict:
     """Phi, g, twoV of a chunk of configurations (node coordinates ``coords``), stacked; one
-    task, so that the model is shipped once per chunk."""
-    got = [_configuration_form(n, model.with_coords(x), candidates, load_sets, objective)
-           for n, x in zip(names, coords)]
-    return {key: np.stack([g[j] for g in got]) for j, key in enumerate(("Phi", "g", "twoV"))}
+    task, so that the model is shipped once per chunk. Load sets are evaluated at each
+    configuration's geometry (self-weight follows the actuator lengths)."""
+    s = build_scenarios(model, {n: model.with_coords(x) for n, x in zip(names, coords)},
+                        loads={ls.name: dict(ls.cases) for ls in load_sets},
+                        objective=objective, candidates=list(candidates), n_jobs=1)
+    return {"Phi": s.Phi, "g": s.g, "twoV": s.twoV}
 
 
 def _precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar) -> ScenarioSet:

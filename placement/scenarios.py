@@ -181,8 +181,9 @@ def configuration_models(model: Model, configurations=None) -> dict[str, Model]:
 
 
 def load_sets(model: Model, loads=None) -> dict:
-    """``{name: spec}``: a spec is a load-case name, a sequence of them (summed) or a force
-    vector (length N or (n_nodes, dim)). Default: every load case of the model."""
+    """``{name: spec}``. A spec is a load-case name, a sequence of names (summed), a
+    combination ``{case: factor}``, or a force vector (length N or (n_nodes, dim)); case specs
+    come back as ``{case: factor}``, vectors as flat arrays. Default: every load case."""
     if loads is None:
         loads = list(model.load_names)
     if not isinstance(loads, Mapping):
@@ -192,11 +193,16 @@ def load_sets(model: Model, loads=None) -> dict:
     out = {}
     for name, spec in loads.items():
         if isinstance(spec, str):
-            model.load_case(spec)
+            spec = {spec: 1.0}
         elif _is_case_list(spec):
-            for case in spec:
+            spec = {case: 1.0 for case in spec}
+        if isinstance(spec, Mapping):
+            for case, factor in spec.items():
                 model.load_case(case)
-            spec = tuple(spec)
+                if not np.isfinite(factor):
+                    raise ModelError(f"{model.source}: load set {name!r}: factor of {case!r} "
+                                     f"must be finite, got {factor!r}")
+            spec = {str(case): float(factor) for case, factor in spec.items()}
         else:
             spec = np.asarray(spec, dtype=float).reshape(-1)
             if spec.size != model.n_dofs or not np.all(np.isfinite(spec)):
@@ -212,10 +218,8 @@ def _is_case_list(spec) -> bool:
 
 def _force(model: Model, spec) -> np.ndarray:
     """The force vector of a load-set spec at this configuration (self-weight recomputed)."""
-    if isinstance(spec, str):
-        return model.load_vector(spec)
-    if isinstance(spec, tuple):
-        return np.sum([model.load_vector(case) for case in spec], axis=0)
+    if isinstance(spec, dict):
+        return sum(factor * model.load_vector(case) for case, factor in spec.items())
     return spec
 
 

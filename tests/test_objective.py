@@ -227,3 +227,18 @@ def test_bad_scenario_requests():
         build_scenarios(model, objective="stress", n_jobs=1)
     with pytest.raises(ModelError, match="configuration 'm0'"):
         build_scenarios(model, [np.zeros((2, 2))], n_jobs=1)
+
+
+def test_load_combinations_are_the_weighted_sums_of_their_cases():
+    from trusses import warren
+
+    from placement.scenarios import build_scenarios
+
+    model = warren(bays=4)
+    combo = build_scenarios(model, loads={"mix": {"F1": 2.0, "F2": -0.5}}, n_jobs=1)
+    vector = build_scenarios(model, loads={"mix": 2.0 * model.load_vector("F1")
+                                           - 0.5 * model.load_vector("F2")}, n_jobs=1)
+    np.testing.assert_array_equal(combo.g, vector.g)
+    np.testing.assert_array_equal(combo.twoV, vector.twoV)
+    with pytest.raises(ModelError, match="unknown load case 'F7'"):
+        build_scenarios(model, loads={"bad": {"F7": 1.0}}, n_jobs=1)
