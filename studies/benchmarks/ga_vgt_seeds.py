@@ -18,6 +18,11 @@ placed from each.
 * ``ga_plain``: the GA as it was before neighbour moves (``neighbours=0, bias=0,
   stall=40``, otherwise the same), for comparison.
 
+``peak_mem_mb``, every row: the process's ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` in MiB
+when that row's search is done — the high-water mark of the whole process (Python, NumPy,
+SciPy, the scenario set), cumulative over the rows before it; the exhaustive search's
+``n_jobs=2`` workers are not counted.
+
 Target (issue 4): the GA finds the optimum in ≥ 18 of 20 seeds with < 1 % of C(93, 4)
 evaluations.
 """
@@ -26,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import resource
 import time
 from pathlib import Path
 
@@ -43,6 +49,12 @@ REL_TOL = 1e-12
 PLAIN = dict(neighbours=0, bias=0.0, stall=40)      # the GA before neighbour moves
 
 
+def peak_mem_mb() -> float:
+    """This process's resident-memory high-water mark so far, in MiB (``ru_maxrss``, KiB on
+    Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def exact_rows(problem: Problem) -> tuple[list[dict], float]:
     """Rows of exhaustive and bnb, and the optimum (they must agree)."""
     rows = []
@@ -50,7 +62,8 @@ def exact_rows(problem: Problem) -> tuple[list[dict], float]:
         r = search(problem, method, **kw)
         rows.append({"method": method, "seed": np.nan, "value": r.objective,
                      "evaluations": r.evaluations, "nodes": r.info.get("nodes", np.nan),
-                     "seconds": r.seconds, "links": " ".join(r.links)})
+                     "seconds": r.seconds, "links": " ".join(r.links),
+                     "peak_mem_mb": peak_mem_mb()})
         print(f"{method:10s} β = {r.objective:.15f}  {' '.join(r.links)}  "
               f"{r.evaluations:,} evaluations"
               + (f", {r.info['nodes']:,} nodes" if "nodes" in r.info else "")
@@ -70,7 +83,7 @@ def ga_rows(problem: Problem, optimum: float, seeds: int, method: str, options: 
                      "evaluations": r.evaluations, "seconds": r.seconds,
                      "found": diff <= REL_TOL * abs(optimum), "abs_diff": diff,
                      "generations": r.info["generations"][0], "stop": r.info["stop"][0],
-                     "links": " ".join(r.links)})
+                     "links": " ".join(r.links), "peak_mem_mb": peak_mem_mb()})
     return rows
 
 
@@ -99,7 +112,8 @@ def main(seeds: int = 20) -> pd.DataFrame:
         print(f"{label} found the optimum in {int(part['found'].sum())}/{len(part)} seeds, "
               f"median evaluations {median:,.0f} ({100 * median / total:.2f} % of "
               f"C({sc.n_candidates},{U})), at most {int(part['evaluations'].max()):,}")
-    print(f"wrote {OUT.relative_to(ROOT)} in {time.perf_counter() - started:.0f} s")
+    print(f"peak memory {frame['peak_mem_mb'].max():.0f} MiB; "
+          f"wrote {OUT.relative_to(ROOT)} in {time.perf_counter() - started:.0f} s")
     return frame
 
 

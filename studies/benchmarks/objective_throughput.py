@@ -15,13 +15,17 @@ cases = 36 scenarios. For u = 4, 8 and 12 links:
   formulas (:func:`vgtcore.correction.correct`), timed on a small sample;
 
 and the rate is scenario-evaluations (one placement on one scenario) per second. The naive
-values are checked against the batched ones (``max_abs_diff``).
+values are checked against the batched ones (``max_abs_diff``). ``peak_mem_mb``: the
+process's ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` in MiB when the row's timings are done —
+the high-water mark of the whole process (Python, NumPy, SciPy, the scenario set and the
+placements), not of the objective alone, and cumulative over the rows before it.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import time
 from pathlib import Path
 
@@ -49,6 +53,12 @@ def batched_rate(objective: Objective, X: np.ndarray, repeats: int = 3) -> float
         objective(X)
         best = min(best, time.perf_counter() - t)
     return best
+
+
+def peak_mem_mb() -> float:
+    """This process's resident-memory high-water mark so far, in MiB (``ru_maxrss``, KiB on
+    Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def naive(models: dict, sc, X: np.ndarray):
@@ -87,9 +97,11 @@ def main(quick: bool = False) -> pd.DataFrame:
                      "batched_placements": n, "batched_seconds": seconds,
                      "batched_rate": fast, "naive_placements": NAIVE,
                      "naive_seconds": naive_seconds, "naive_rate": slow,
-                     "speedup": fast / slow, "max_abs_diff": diff, "cores": os.cpu_count()})
+                     "speedup": fast / slow, "max_abs_diff": diff, "cores": os.cpu_count(),
+                     "peak_mem_mb": peak_mem_mb()})
         print(f"u = {u:2d}: batched {fast:.3g} /s, naive {slow:.3g} /s, "
-              f"speedup {fast / slow:.3g}, max |Δβ| {diff:.2g}")
+              f"speedup {fast / slow:.3g}, max |Δβ| {diff:.2g}, "
+              f"peak memory {rows[-1]['peak_mem_mb']:.0f} MiB")
     frame = pd.DataFrame(rows)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(OUT, index=False)

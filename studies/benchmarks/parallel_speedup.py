@@ -32,6 +32,14 @@ objective, evaluations and history of a search). BLAS runs on one thread per pro
 serial run with a threaded BLAS would measure OpenBLAS's threading of the 93 × 92 × 93
 products of the energy form instead of the parallel campaign.
 
+Memory: ``peak_mem_mb`` is this (parent) process's ``resource.getrusage(RUSAGE_SELF).ru_maxrss``
+in MiB when the phase's runs are done — the high-water mark of the whole process (Python,
+NumPy, SciPy, the study, the scenario set), cumulative over the phases before it, and the same
+on the phase's two rows (its n_jobs = 1 and 2 runs alternate). The workers are not in it, nor
+in ``RUSAGE_CHILDREN`` (that counts only children that have ended, and loky's stay alive):
+``workers_peak_mem_mb`` (n_jobs = 2 rows) is the largest ``VmHWM`` in ``/proc/<pid>/status``
+among the live loky workers, the same high-water mark per worker since it started.
+
 Target (issue 6): ≥ 1.7× on 2 cores for the precompute.
 """
 
@@ -45,6 +53,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse                                                       # noqa: E402
 import itertools                                                      # noqa: E402
 import math                                                           # noqa: E402
+import resource                                                       # noqa: E402
 import tempfile                                                       # noqa: E402
 import time                                                           # noqa: E402
 from pathlib import Path                                              # noqa: E402
@@ -74,6 +83,27 @@ def spin(n: int) -> int:
     for i in range(n):
         total += i
     return total
+
+
+def peak_mem_mb() -> float:
+    """This process's resident-memory high-water mark so far, in MiB (``ru_maxrss``, KiB on
+    Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def workers_peak_mem_mb() -> float:
+    """The largest resident-memory high-water mark (``VmHWM``, MiB) among this process's live
+    loky workers (Linux ``/proc``); NaN if there are none."""
+    peaks = []
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            cmdline = (proc / "cmdline").read_bytes()
+            status = dict(line.split(":", 1) for line in (proc / "status").read_text().splitlines())
+        except OSError:                                   # ended meanwhile
+            continue
+        if int(status["PPid"]) == os.getpid() and b"popen_loky_posix" in cmdline:
+            peaks.append(int(status["VmHWM"].split()[0]) / 1024.0)       # kB
+    return max(peaks, default=np.nan)
 
 
 class Phase:
@@ -170,9 +200,11 @@ def measure(phase: Phase, repeat: int) -> list[dict]:
                 reference = result
             identical[n_jobs] &= bool(phase.same(reference, result))
     serial = min(seconds[1])
+    parent, workers = peak_mem_mb(), workers_peak_mem_mb()
     return [{"phase": phase.name, "n_jobs": n, "seconds": min(seconds[n]),
              "speedup": serial / min(seconds[n]), "identical": identical[n],
-             "tasks": tasks[n], "runs": len(seconds[n]), "detail": phase.detail}
+             "tasks": tasks[n], "runs": len(seconds[n]), "detail": phase.detail,
+             "peak_mem_mb": parent, "workers_peak_mem_mb": workers if n == JOBS else np.nan}
             for n in (1, JOBS)]
 
 
@@ -184,6 +216,7 @@ def main(repeat: int = 3) -> pd.DataFrame:
         todo = phases(study, Path(work))
         first = todo[0]
         cold, cold_result, cold_tasks = timed(first, JOBS)   # spawns the loky workers
+        cold_memory = {"peak_mem_mb": peak_mem_mb(), "workers_peak_mem_mb": workers_peak_mem_mb()}
         for phase in todo:
             rows += measure(phase, repeat)
             print(f"{phase.name}: {rows[-1]['speedup']:.2f}x", flush=True)
@@ -191,7 +224,8 @@ def main(repeat: int = 3) -> pd.DataFrame:
         rows.insert(2, {"phase": f"{first.name}_cold", "n_jobs": JOBS, "seconds": cold,
                         "speedup": serial["seconds"] / cold, "runs": 1, "tasks": cold_tasks,
                         "identical": bool(first.same(first.run(1)[0], cold_result)),
-                        "detail": "first parallel call: starts the 2 loky workers"})
+                        "detail": "first parallel call: starts the 2 loky workers",
+                        **cold_memory})
     frame = pd.DataFrame(rows)
     frame.insert(5, "blas_threads", os.environ["OPENBLAS_NUM_THREADS"])
     OUT.parent.mkdir(parents=True, exist_ok=True)

@@ -43,7 +43,10 @@ the constraint normals, the KKT residual, in s·m), ``distance_m`` (max node dis
 vgtcore at ``TIGHT``, over steps), ``mirrored_steps`` (steps that landed on a mirror-image
 assembly of a component; vgtcore refuses those), ``speedup`` / ``speedup_tight`` (this row's
 time over vgtcore's at its default / at the tight tolerance: how many times faster vgtcore
-is). Writes results/benchmarks/position_solvers.csv and prints the table.
+is), ``peak_mem_mb`` (the process's ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` in MiB when
+the row's solver has finished its runs: the high-water mark of the whole process — Python,
+NumPy, SciPy, the models — cumulative over the rows and problems before it, not the solver's
+own footprint). Writes results/benchmarks/position_solvers.csv and prints the table.
 
 **Timing.** BLAS runs single-threaded unless the environment sets ``OPENBLAS_NUM_THREADS``
 (or OMP / MKL): these matrices are small, and on a shared machine BLAS threads only add
@@ -61,8 +64,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")     # before numpy: see "Timing" in the docstring
 
 import argparse  # noqa: E402
+import resource  # noqa: E402
 import time  # noqa: E402
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from unittest import mock
 
@@ -98,9 +102,16 @@ class Problem:
     dense_row: bool = False         # also time vgtcore with the dense assembly forced
 
 
+def peak_mem_mb() -> float:
+    """This process's resident-memory high-water mark so far, in MiB (``ru_maxrss``, KiB on
+    Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 @dataclass(frozen=True)
 class Run:
-    """One solver on a whole sequence: coordinates (n_nodes, dim) per step and its counts."""
+    """One solver on a whole sequence: coordinates (n_nodes, dim) per step, its counts and
+    the process's peak memory when the Run is made (after the solver's runs)."""
 
     solver: str
     X: list
@@ -109,6 +120,7 @@ class Run:
     nfev: int
     njev: int
     time_s: float
+    peak_mem_mb: float = field(default_factory=peak_mem_mb)
 
 
 # ---------------------------------------------------------------------------------------
@@ -406,7 +418,8 @@ def benchmark(problem: Problem, repeats: int) -> list[dict]:
             "objective": objective, "objective_gap": gap, "stationarity": kkt,
             "distance_m": distance(run.X, tight.X),
             "mirrored_steps": mirrored_steps(problem.model, run.X),
-            "speedup": run.time_s / ours.time_s, "speedup_tight": run.time_s / tight.time_s})
+            "speedup": run.time_s / ours.time_s, "speedup_tight": run.time_s / tight.time_s,
+            "peak_mem_mb": run.peak_mem_mb})
     return rows
 
 
@@ -429,7 +442,7 @@ def main(argv=None) -> None:
              "nfev": "nfev", "njev": "njev", "time_s": "time_s", "max_rod_error_m": "rod_err",
              "max_actuator_error_m": "act_err", "stationarity": "kkt", "objective": "phi",
              "objective_gap": "phi_gap", "distance_m": "dist", "mirrored_steps": "mirror",
-             "speedup": "speedup", "speedup_tight": "speedup_tight"}
+             "speedup": "speedup", "speedup_tight": "speedup_tight", "peak_mem_mb": "MiB"}
     print(table[list(shown)].rename(columns=shown).to_string(
         index=False, float_format=lambda v: f"{v:.3g}"))
     print(f"wrote {args.out}")
