@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import resource
 import time
 from pathlib import Path
 
@@ -41,18 +40,13 @@ import pandas as pd
 from vgt4_configurations import vgt4_configurations
 from placement.scenarios import build_scenarios
 from placement.search import Problem, search
+from memory import peak_mem_mb
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "ga_vgt_seeds.csv"
 U = 4
 REL_TOL = 1e-12
 PLAIN = dict(neighbours=0, bias=0.0, stall=40)      # the GA before neighbour moves
-
-
-def peak_mem_mb() -> float:
-    """This process's resident-memory high-water mark so far, in MiB (``ru_maxrss``, KiB on
-    Linux)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def exact_rows(problem: Problem) -> tuple[list[dict], float]:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import time
 from pathlib import Path
 
@@ -37,6 +36,7 @@ from vgtcore.correction import correct
 from placement.objective import Objective
 from placement.scenarios import build_scenarios
 from vgt4_configurations import vgt4_configurations
+from memory import peak_mem_mb
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "studies" / "models"
@@ -53,12 +53,6 @@ def batched_rate(objective: Objective, X: np.ndarray, repeats: int = 3) -> float
         objective(X)
         best = min(best, time.perf_counter() - t)
     return best
-
-
-def peak_mem_mb() -> float:
-    """This process's resident-memory high-water mark so far, in MiB (``ru_maxrss``, KiB on
-    Linux)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def naive(models: dict, sc, X: np.ndarray):

@@ -66,6 +66,7 @@ from placement.outputs import Checkpoint                              # noqa: E4
 from placement.scenarios import TASKS_PER_WORKER, build_scenarios     # noqa: E402
 from placement.search import Problem, search                          # noqa: E402
 from placement.study import load_study                                # noqa: E402
+from memory import peak_mem_mb
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "studies" / "paper_vgt.toml"
@@ -83,12 +84,6 @@ def spin(n: int) -> int:
     for i in range(n):
         total += i
     return total
-
-
-def peak_mem_mb() -> float:
-    """This process's resident-memory high-water mark so far, in MiB (``ru_maxrss``, KiB on
-    Linux)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def workers_peak_mem_mb() -> float:

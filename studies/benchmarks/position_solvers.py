@@ -64,7 +64,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")     # before numpy: see "Timing" in the docstring
 
 import argparse  # noqa: E402
-import resource  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,6 +77,7 @@ from vgtcore import load_model, model_from_arrays, position  # noqa: E402
 from vgtcore.geometry import rod_dofs, rod_vectors  # noqa: E402
 from vgtcore.position import (mirrored_components, solve_direct_sequence,  # noqa: E402
                               solve_inverse, solve_inverse_sequence)
+from memory import peak_mem_mb  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "studies" / "models"
@@ -100,12 +100,6 @@ class Problem:
     steps: list
     scipy: tuple = ("lm", "trf")    # least_squares methods run (direct problems)
     dense_row: bool = False         # also time vgtcore with the dense assembly forced
-
-
-def peak_mem_mb() -> float:
-    """This process's resident-memory high-water mark so far, in MiB (``ru_maxrss``, KiB on
-    Linux)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 @dataclass(frozen=True)
