@@ -53,7 +53,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse                                                       # noqa: E402
 import itertools                                                      # noqa: E402
 import math                                                           # noqa: E402
-import resource                                                       # noqa: E402
 import tempfile                                                       # noqa: E402
 import time                                                           # noqa: E402
 from pathlib import Path                                              # noqa: E402
