@@ -20,6 +20,7 @@ Workers only read their arguments.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -247,6 +248,27 @@ def _configuration_forms(names, models, candidates: np.ndarray, loads: dict, obj
     return tuple(np.stack(arrays) for arrays in zip(*parts))
 
 
+def available_memory() -> int:
+    """Bytes of physical memory free now (Linux/macOS ``sysconf``; 0 if it cannot tell)."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 0
+
+
+def check_memory(n_configurations: int, n_candidates: int, n_loads: int, source: str):
+    """Refuse, before any work, a dense scenario set that would take more than half of the
+    free memory: ``Φ`` alone is n_configurations × c² doubles."""
+    need = 8 * n_configurations * (n_candidates ** 2 + n_loads * n_candidates + n_loads)
+    free = available_memory()
+    if free and need > free // 2:
+        raise PlacementError(
+            f"{source}: the scenario set would take {human_bytes(need)} ({n_configurations} "
+            f"configurations × {n_candidates}² candidate pairs), more than half of the "
+            f"{human_bytes(free)} free: use fewer candidates (candidates / exclude) or fewer "
+            f"configurations")
+
+
 def build_scenarios(model: Model, configurations=None, loads=None, objective: str = "energy",
                     candidates=None, exclude=None, n_jobs=None) -> ScenarioSet:
     """Precompute the scenario set of ``model`` (see the module docstring).
@@ -263,6 +285,7 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     confs = configuration_models(model, configurations)
     sets = load_sets(model, loads)
     names, models = list(confs), list(confs.values())
+    check_memory(len(names), rods.size, len(sets), model.source)
     tasks = min(len(names), TASKS_PER_WORKER * effective_jobs(n_jobs, len(names)))
     chunks = np.array_split(np.arange(len(names)), tasks)
     parts = parallel_map(_configuration_forms,

@@ -242,3 +242,21 @@ def test_load_combinations_are_the_weighted_sums_of_their_cases():
     np.testing.assert_array_equal(combo.twoV, vector.twoV)
     with pytest.raises(ModelError, match="unknown load case 'F7'"):
         build_scenarios(model, loads={"bad": {"F7": 1.0}}, n_jobs=1)
+
+
+def test_a_scenario_set_too_large_for_memory_is_refused_before_any_work(monkeypatch):
+    from trusses import warren
+
+    from placement import scenarios
+    from placement.scenarios import PlacementError, build_scenarios
+
+    model = warren(bays=4)
+    c = model.n_rods
+    need = 8 * (c * c + 2 * c + 2)            # one configuration, two load cases
+    monkeypatch.setattr(scenarios, "available_memory", lambda: 2 * need - 16)
+    monkeypatch.setattr(scenarios, "_configuration_forms",
+                        lambda *a: pytest.fail("precompute started"))
+    with pytest.raises(PlacementError, match=r"more than half of the .* free"):
+        build_scenarios(model, candidates=list(model.rod_ids), n_jobs=1)
+    monkeypatch.undo()
+    assert build_scenarios(model, candidates=list(model.rod_ids), n_jobs=1).Phi.shape == (1, c, c)
