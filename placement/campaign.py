@@ -436,13 +436,15 @@ def write_outputs(study: Study, out: Path, configs: SolvedConfigurations, scenar
     write_csv(out / "history.csv", _history(results, labels))
     write_csv(out / "links.csv", _links(study, configs, scenarios, results), digits=10)
     write_csv(out / "configurations.csv", configs.table)
-    nodes, rods = _shape(study, configs, scenarios, featured)
+    factored = {}
+    nodes, rods = _shape(study, configs, scenarios, featured, factored)
     write_csv(out / "nodes.csv", nodes)
     write_csv(out / "rods.csv", rods)
     points = {}
     if model.precision_points:
-        points = {id(r): point_displacements(model, *_corrected(study, configs, scenarios,
-                                                                 r)[1:]) for r in results}
+        points = {id(r): point_displacements(model, *_corrected(study, configs, scenarios, r,
+                                                                 factored)[1:])
+                  for r in results}
 
     summary = {
         "study": study.name, "description": study.description,
@@ -543,16 +545,20 @@ def _links(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,
 
 
 def _corrected(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,
-               result: SearchResult):
+               result: SearchResult, factored: dict):
     """(configuration model, δ, δ*) of ``result`` at its worst scenario, (n_nodes, dim) each.
 
     δ = K⁻¹ F (eq 1) and δ* = δ + K⁻¹ H_S f with the link forces f of the fast form (eq 21).
+    ``factored`` maps configuration index → (model, Statics): K is factorized once per
+    configuration however many results have their worst scenario there.
     """
     model = study.model
     m = scenarios.configurations.index(result.worst[0])
     l = scenarios.loads.index(result.worst[1])
-    conf = model.with_coords(configs.coords[m])
-    statics = Statics(conf)
+    if m not in factored:
+        conf = model.with_coords(configs.coords[m])
+        factored[m] = (conf, Statics(conf))
+    conf, statics = factored[m]
     delta = statics.solve(study.loads[l].vector(conf))
     f = scenarios.form(m).forces(result.positions)[l]
     S = scenarios.rod_indices[result.positions]
@@ -561,10 +567,11 @@ def _corrected(study: Study, configs: SolvedConfigurations, scenarios: ScenarioS
     return conf, delta.reshape(shape), after.reshape(shape)
 
 
-def _shape(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet, featured):
+def _shape(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet, featured,
+           factored: dict):
     """nodes.csv and rods.csv: the featured placement at its worst scenario."""
     model = study.model
-    conf, d0, d1 = _corrected(study, configs, scenarios, featured)
+    conf, d0, d1 = _corrected(study, configs, scenarios, featured, factored)
     axes = DIRECTIONS[:model.dim]
     precision = np.zeros(model.n_nodes, dtype=bool)
     precision[[p.node for p in model.precision_points]] = True

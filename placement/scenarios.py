@@ -220,7 +220,7 @@ def _is_case_list(spec) -> bool:
 def _force(model: Model, spec) -> np.ndarray:
     """The force vector of a load-set spec at this configuration (self-weight recomputed)."""
     if isinstance(spec, dict):
-        return sum(factor * model.load_vector(case) for case, factor in spec.items())
+        return model.load_combination(spec)
     return spec
 
 

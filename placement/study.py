@@ -87,7 +87,7 @@ class LoadSet:
 
     def vector(self, model) -> np.ndarray:
         """The full force vector (length N) at ``model``'s configuration (self-weight too)."""
-        return sum(f * model.load_vector(c) for c, f in self.cases.items())
+        return model.load_combination(self.cases)
 
 
 @dataclass(frozen=True)

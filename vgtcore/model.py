@@ -181,6 +181,10 @@ class Model:
             np.add.at(F, self.rod_nodes[:, 1], half)
         return F.ravel()
 
+    def load_combination(self, cases: dict) -> np.ndarray:
+        """``Σ factor · F_case`` (length N) of ``{case: factor}``, self-weight at this geometry."""
+        return sum(factor * self.load_vector(case) for case, factor in cases.items())
+
     def precision_dofs(self) -> tuple[np.ndarray, np.ndarray]:
         """(DOF indices, weights ξ) of the precision points (the rows of R_c, eq 28)."""
         dofs, weights = [], []
