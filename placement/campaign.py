@@ -51,7 +51,8 @@ from . import parallel
 from .ga import GAState, GeneticSearch, finish_starts, seed_sequence
 from .objective import Objective
 from .outputs import input_hashes, prepare_output, write_csv, write_json
-from .scenarios import ScenarioSet, build_scenarios
+from .lazy import LazyPhi
+from .scenarios import ScenarioSet, build_scenarios, cache_budget, choose_storage
 from .search import Problem, SearchResult, make_result, search
 from .study import Study, load_study, read_coordinates
 
@@ -201,14 +202,16 @@ def _configurations(study: Study, ckpt, bar) -> SolvedConfigurations:
 # -- phase 2: precompute ----------------------------------------------------------------
 
 def _chunk_forms(names: tuple, model, coords: np.ndarray, candidates: tuple, load_sets: tuple,
-                 objective: str) -> dict:
-    """Phi, g, twoV of a chunk of configurations (node coordinates ``coords``), stacked; one
-    task, so that the model is shipped once per chunk. Load sets are evaluated at each
-    configuration's geometry (self-weight follows the actuator lengths)."""
+                 objective: str, storage: str) -> dict:
+    """Phi (dense) or its diagonal (lazy), g, twoV of a chunk of configurations (node
+    coordinates ``coords``), stacked; one task, so that the model is shipped once per chunk.
+    Load sets are evaluated at each configuration's geometry (self-weight follows the
+    actuator lengths)."""
     s = build_scenarios(model, {n: model.with_coords(x) for n, x in zip(names, coords)},
                         loads={ls.name: dict(ls.cases) for ls in load_sets},
-                        objective=objective, candidates=list(candidates), n_jobs=1)
-    return {"Phi": s.Phi, "g": s.g, "twoV": s.twoV}
+                        objective=objective, candidates=list(candidates), n_jobs=1,
+                        storage=storage, cache_bytes=0)
+    return {"Phi": s.diagonal() if s.lazy else s.Phi, "g": s.g, "twoV": s.twoV}
 
 
 def _precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar) -> ScenarioSet:
@@ -218,12 +221,14 @@ def _precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar) 
     model = study.model
     M = len(configs.names)
     candidates = tuple(model.rod_ids[i] for i in study.candidates)
+    storage = choose_storage(study.storage, M, len(candidates), len(study.loads), study.path)
     chunks = [slice(start, min(start + CHUNK, M)) for start in range(0, M, CHUNK)]
-    names = [f"precompute_{k:04d}" for k in range(len(chunks))]
+    prefix = "precompute" if storage == "dense" else "precompute_lazy"   # auto may differ on resume
+    names = [f"{prefix}_{k:04d}" for k in range(len(chunks))]
     todo = [not ckpt.has(name, "npz") for name in names]
     computed = parallel.parallel_imap(
         _chunk_forms, [(configs.names[c], model, configs.coords[c], candidates, study.loads,
-                        study.objective) for c, missing in zip(chunks, todo) if missing],
+                        study.objective, storage) for c, missing in zip(chunks, todo) if missing],
         n_jobs=n_jobs)
     parts = []
     with bar(M, "precompute") as progress:
@@ -236,8 +241,11 @@ def _precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar) 
             parts.append(d)
             progress.update(c.stop - c.start)
     rods = np.asarray(study.candidates, dtype=np.intp)
-    return ScenarioSet(objective=study.objective,
-                       Phi=np.concatenate([p["Phi"] for p in parts]),
+    Phi = np.concatenate([p["Phi"] for p in parts])
+    if storage == "lazy":
+        Phi = LazyPhi([model.with_coords(x) for x in configs.coords], rods, study.objective, Phi,
+                      cache_budget())
+    return ScenarioSet(objective=study.objective, Phi=Phi,
                        g=np.concatenate([p["g"] for p in parts]),
                        twoV=np.concatenate([p["twoV"] for p in parts]),
                        configurations=configs.names, loads=tuple(l.name for l in study.loads),
@@ -533,7 +541,7 @@ def _links(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,
     frames = []
     for r in results:
         u = r.u
-        f = np.stack([scenarios.form(m).forces(r.positions) for m in range(M)])  # (M, L, u)
+        f = np.stack([scenarios.forces(m, r.positions) for m in range(M)])       # (M, L, u)
         e = f / k[:, None, r.positions]
         frames.append(pd.DataFrame({
             "method": r.method, "u": u, "scenario": np.repeat(scenario_of, u),
@@ -560,7 +568,7 @@ def _corrected(study: Study, configs: SolvedConfigurations, scenarios: ScenarioS
         factored[m] = (conf, Statics(conf))
     conf, statics = factored[m]
     delta = statics.solve(study.loads[l].vector(conf))
-    f = scenarios.form(m).forces(result.positions)[l]
+    f = scenarios.forces(m, result.positions)[l]
     S = scenarios.rod_indices[result.positions]
     after = delta + statics.solve(statics.H[:, S] @ f)
     shape = (model.n_nodes, model.dim)

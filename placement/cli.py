@@ -3,7 +3,8 @@
 Each group of subcommands lives in its own module with a ``register(subparsers)`` function
 that adds its parsers and sets ``func`` (called with the parsed arguments; it returns the
 exit code or ``None`` for 0). Errors a user can cause (:class:`vgtcore.VGTError`, unreadable
-files, bad arguments) end the program with one line on stderr and exit code 2.
+files, bad arguments) end the program with one line on stderr and exit code 2; warnings
+(e.g. a scenario set that turns lazy to fit in memory) are one ``vgt: note:`` line each.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import importlib
 import json
 import os
 import sys
+import warnings
 
 from vgtcore.errors import VGTError
 
@@ -69,10 +71,16 @@ def parse_assignments(items, what: str, n_values: int | None = 1) -> dict[str, l
     return out
 
 
+def _note(message, category, filename, lineno, file=None, line=None):
+    print(f"vgt: note: {message}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
     try:
-        args = build_parser().parse_args(argv)
-        code = args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _note
+            args = build_parser().parse_args(argv)
+            code = args.func(args)
     except VGTError as exc:
         print(f"vgt: error: {exc}", file=sys.stderr)
         return 2

@@ -311,6 +311,10 @@ def branch_and_bound(problem: Problem, seed=None, n_jobs=None, node_batch: int =
     ``nodes`` (bounds computed + complete sets evaluated), ``bounds``, ``leaves``,
     ``pruned``, ``incumbent`` (the start value), ``root_bound``, ``certified``.
     """
+    if problem.scenarios.lazy:
+        raise PlacementError(f"{problem.scenarios.source}: bnb factors the whole Φ of every "
+                             f"configuration and the scenario set is lazy (Φ on demand): use "
+                             f"ga, greedy+swap or random, or build it with storage='dense'")
     started = time.perf_counter()
     objective = problem.objective()
     S, _ = forward_selection(problem, objective)

@@ -21,7 +21,9 @@ of the previous ones and is dropped (its row of R is zero). Because g_S lies in 
 least-squares value g_Sᵀ Φ_SS⁺ g_S — finite, never NaN.
 
 Work is cut into chunks of placements so that memory stays bounded; results do not depend on
-the chunking (every operation is elementwise per placement).
+the chunking (every operation is elementwise per placement). A lazy scenario set
+(:mod:`placement.lazy`) supplies the Φ_SS blocks from its column cache instead of the dense
+array; a chunk that needs more column blocks than the cache holds is halved until it fits.
 """
 
 from __future__ import annotations
@@ -105,7 +107,8 @@ class Objective:
         self.n_candidates = scenarios.n_candidates
         self.M, self.L = scenarios.twoV.shape
         # candidate axes first: a gathered entry W[i, j] is a contiguous (P, M) slab
-        self._PhiT = np.ascontiguousarray(scenarios.Phi.transpose(1, 2, 0))   # (c, c, M)
+        self._PhiT = (None if scenarios.lazy
+                      else np.ascontiguousarray(scenarios.Phi.transpose(1, 2, 0)))  # (c, c, M)
         self._gT = np.ascontiguousarray(scenarios.g.transpose(2, 1, 0))       # (c, L, M)
         self._corrects = scenarios.twoV > 0
         self._twoV = np.where(self._corrects, scenarios.twoV, 1.0)
@@ -128,7 +131,7 @@ class Objective:
         step = self.chunk_size(X.shape[1])
         for start in range(0, P, step):
             part = slice(start, min(start + step, P))
-            b = self._beta(X[part])
+            b = self._chunk_beta(X[part])
             flat = b.reshape(b.shape[0], -1)
             values[part] = flat.max(axis=1) if self.aggregate == "max" else flat.mean(axis=1)
             worst[part] = flat.argmax(axis=1)
@@ -161,12 +164,24 @@ class Objective:
             raise PlacementError(f"candidate positions must lie in 0..{self.n_candidates - 1}")
         return X.astype(np.intp, copy=False)
 
+    def _chunk_beta(self, X: np.ndarray) -> np.ndarray:
+        """β (P, M, L) of one chunk; halved while a lazy Φ cannot hold its column blocks."""
+        if self._PhiT is None and X.shape[0] > 1 and not self.scenarios.Phi.fits(X.T):
+            half = X.shape[0] // 2
+            return np.concatenate([self._chunk_beta(X[:half]), self._chunk_beta(X[half:])])
+        return self._beta(X)
+
     def _beta(self, X: np.ndarray) -> np.ndarray:
-        """β (P, M, L) of one chunk."""
+        """β (P, M, L) of placements X (P, u)."""
         cols = X.T                                                   # (u, P)
         u, P = cols.shape
         W = np.empty((u, u + self.L, P, self.M))
-        W[:, :u] = self._PhiT[cols[:, None, :], cols[None, :, :]]    # Φ_SS
+        if self._PhiT is not None:
+            W[:, :u] = self._PhiT[cols[:, None, :], cols[None, :, :]]    # Φ_SS
+        elif u == 1:
+            W[0, 0] = self.scenarios.diagonal().T[cols[0]]               # no column needed
+        else:
+            W[:, :u] = self.scenarios.Phi.gather(cols)
         W[:, u:] = self._gT[cols].transpose(0, 2, 1, 3)              # g_Sᵀ
         threshold = pivot_threshold(W[np.arange(u), np.arange(u)], self.floor)
         q = semidefinite_reduction(W, u, threshold).transpose(1, 2, 0)
@@ -175,4 +190,4 @@ class Objective:
 
 def noise_floor(scenarios: ScenarioSet) -> np.ndarray:
     """Per configuration (M,): ``NOISE_TOL · max_j Φ_jj``, the round-off floor of a pivot."""
-    return NOISE_TOL * np.diagonal(scenarios.Phi, axis1=1, axis2=2).max(axis=1)
+    return NOISE_TOL * scenarios.diagonal().max(axis=1)

@@ -12,6 +12,13 @@ over the candidate rods. :class:`ScenarioSet` stacks them: ``Phi`` (M, c, c), ``
 ``twoV`` (M, L). It is all that the placement methods consume: plain arrays and labels,
 picklable and cheap to ship to parallel workers.
 
+Storage: Φ is M·c² doubles. When that would take more than half of the free memory,
+``storage="auto"`` (the default) builds a lazy set instead (:class:`placement.lazy.LazyPhi`:
+per configuration the factors and Φ_jj, columns computed in blocks when a placement needs
+them) and says so with a :class:`ScenarioStorageWarning`; ``"dense"`` and ``"lazy"`` force
+one form. Values agree to round-off; the methods that read the whole Φ (``bnb``) need the
+dense form.
+
 Configurations are computed in parallel with joblib (:func:`placement.parallel.parallel_map`),
 a few chunks of configurations per worker (:data:`TASKS_PER_WORKER`): one configuration of a
 small model is a millisecond of work, less than what a process pool spends to ship a task.
@@ -21,6 +28,7 @@ Workers only read their arguments.
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -33,15 +41,21 @@ from vgtcore.influence import Influence, QuadraticForm
 from vgtcore.model import Model
 from vgtcore.statics import Statics
 
+from .lazy import LazyPhi, diagonal_blocks
 from .parallel import effective_jobs, parallel_map
 
 #: chunks of configurations per worker in :func:`build_scenarios` (more than one, so that
 #: configurations of unequal cost still keep every worker busy)
 TASKS_PER_WORKER = 4
+STORAGES = ("auto", "dense", "lazy")
 
 
 class PlacementError(VGTError, ValueError):
     """A placement problem is ill-posed (u out of range, no scenarios, bad option ...)."""
+
+
+class ScenarioStorageWarning(UserWarning):
+    """The scenario set is lazy because the dense Φ would not fit in memory."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,13 +63,14 @@ class ScenarioSet:
     """The quadratic forms of M configurations × L load sets over c candidate rods.
 
     ``Phi`` (M, c, c), ``g`` (M, L, c), ``twoV`` (M, L): the form of
-    :class:`~vgtcore.influence.QuadraticForm` per configuration. Labels: ``configurations``
+    :class:`~vgtcore.influence.QuadraticForm` per configuration; ``Phi`` is an array or a
+    :class:`~placement.lazy.LazyPhi` (``lazy``). Labels: ``configurations``
     (M names), ``loads`` (L names), ``candidates`` (c rod ids, model order),
     ``rod_indices`` (c model rod indices), ``components`` (c component names or None).
     """
 
     objective: str
-    Phi: np.ndarray
+    Phi: np.ndarray | LazyPhi
     g: np.ndarray
     twoV: np.ndarray
     configurations: tuple[str, ...]
@@ -87,8 +102,28 @@ class ScenarioSet:
         return [(m, l) for m in self.configurations for l in self.loads]
 
     @property
+    def lazy(self) -> bool:
+        """Whether Φ is computed on demand (:class:`~placement.lazy.LazyPhi`)."""
+        return isinstance(self.Phi, LazyPhi)
+
+    def diagonal(self) -> np.ndarray:
+        """Φ_jj (M, c) of every configuration."""
+        return self.Phi.diagonal() if self.lazy else np.diagonal(self.Phi, axis1=1, axis2=2)
+
+    def block(self, m: int, S) -> np.ndarray:
+        """Φ_{m,SS} (u, u): configuration ``m`` (an index), candidate positions S."""
+        S = np.asarray(S, dtype=np.intp)
+        return self.Phi.submatrix(m, S) if self.lazy else self.Phi[m][np.ix_(S, S)]
+
+    def forces(self, m: int, S) -> np.ndarray:
+        """Link forces ``f = −Φ_SS⁺ g_S`` (L, u) of placement S in configuration m (eq 25)."""
+        S = np.asarray(S, dtype=np.intp)
+        form = QuadraticForm(self.block(m, S), self.g[m][:, S], self.twoV[m])
+        return form.forces(np.arange(S.size))
+
+    @property
     def nbytes(self) -> int:
-        """Bytes held by the arrays of the scenario set."""
+        """Bytes held by the arrays of the scenario set (a lazy Φ: its full cache)."""
         return int(self.Phi.nbytes + self.g.nbytes + self.twoV.nbytes + self.rod_indices.nbytes)
 
     @property
@@ -97,7 +132,10 @@ class ScenarioSet:
         return human_bytes(self.nbytes)
 
     def form(self, m: int) -> QuadraticForm:
-        """The :class:`QuadraticForm` of configuration ``m`` (an index)."""
+        """The :class:`QuadraticForm` of configuration ``m`` (an index); dense sets only."""
+        if self.lazy:
+            raise PlacementError(f"{self.source}: the scenario set is lazy (Φ on demand): use "
+                                 f"block(m, S) or forces(m, S) instead of form(m)")
         return QuadraticForm(self.Phi[m], self.g[m], self.twoV[m])
 
     def positions(self, rod_ids) -> np.ndarray:
@@ -111,8 +149,9 @@ class ScenarioSet:
         return np.array(out, dtype=np.intp)
 
     def describe(self) -> str:
+        storage = (f"Φ on demand, cache up to {self.memory}" if self.lazy else self.memory)
         return (f"{self.objective} objective: {self.n_configurations} configuration(s) × "
-                f"{self.n_loads} load set(s), {self.n_candidates} candidate rods, {self.memory}")
+                f"{self.n_loads} load set(s), {self.n_candidates} candidate rods, {storage}")
 
 
 def human_bytes(n: int) -> str:
@@ -225,25 +264,32 @@ def _force(model: Model, spec) -> np.ndarray:
 
 
 def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: dict,
-                        objective: str):
-    """(Phi, g, twoV) of one configuration (a joblib task: reads its arguments only)."""
+                        objective: str, lazy: bool):
+    """(Phi, g, twoV) of one configuration — Φ_jj (c,) instead of Φ when ``lazy``, computed
+    block by block as :class:`~placement.lazy.LazyPhi` does (a joblib task: reads its
+    arguments only)."""
     try:
         statics = Statics(model)
         forces = {l: _force(model, spec) for l, spec in loads.items()}
-        form = Influence(statics, candidates, forces).form(objective)
+        influence = Influence(statics, candidates, forces)
+        if lazy:
+            diagonal = diagonal_blocks(influence.columns(objective))
+            return (diagonal, *influence.load_terms(objective, diagonal))
+        form = influence.form(objective)
     except VGTError as exc:
         raise type(exc)(f"configuration {name!r}: {exc}") from None
     return form.Phi, form.g, form.twoV
 
 
-def _configuration_forms(names, models, candidates: np.ndarray, loads: dict, objective: str):
-    """(Phi, g, twoV) of several configurations, stacked (one joblib task).
+def _configuration_forms(names, models, candidates: np.ndarray, loads: dict, objective: str,
+                         lazy: bool = False):
+    """(Phi or Φ_jj, g, twoV) of several configurations, stacked (one joblib task).
 
     BLAS runs on one thread here, in the main process as in every worker: a multi-threaded
     matrix product sums in another order, and the results must not depend on n_jobs.
     """
     with threadpool_limits(limits=1, user_api="blas"):
-        parts = [_configuration_form(n, m, candidates, loads, objective)
+        parts = [_configuration_form(n, m, candidates, loads, objective, lazy)
                  for n, m in zip(names, models)]
     return tuple(np.stack(arrays) for arrays in zip(*parts))
 
@@ -256,26 +302,66 @@ def available_memory() -> int:
         return 0
 
 
-def check_memory(n_configurations: int, n_candidates: int, n_loads: int, source: str):
-    """Refuse, before any work, a dense scenario set that would take more than half of the
-    free memory: ``Φ`` alone is n_configurations × c² doubles."""
-    need = 8 * n_configurations * (n_candidates ** 2 + n_loads * n_candidates + n_loads)
+def dense_bytes(n_configurations: int, n_candidates: int, n_loads: int) -> int:
+    """Bytes of a dense scenario set: Φ (M c²), g (M L c) and 2V (M L) doubles."""
+    return 8 * n_configurations * (n_candidates ** 2 + n_loads * n_candidates + n_loads)
+
+
+def choose_storage(storage: str, n_configurations: int, n_candidates: int, n_loads: int,
+                   source: str) -> str:
+    """``"dense"`` or ``"lazy"``: the form of Φ for a requested ``storage`` (module docstring).
+
+    Decided before any work, against the free memory: ``"auto"`` turns lazy, with a
+    :class:`ScenarioStorageWarning`, when the dense set would take more than half of it;
+    a forced ``"dense"`` that would not fit, or a set whose per-candidate arrays alone
+    (Φ_jj, g: M (L + 1) c doubles) would not, is refused with a :class:`PlacementError`.
+    """
+    if storage not in STORAGES:
+        raise PlacementError(f"{source}: unknown scenario storage {storage!r} "
+                             f"(use {', '.join(STORAGES)})")
+    dense = dense_bytes(n_configurations, n_candidates, n_loads)
+    lean = 8 * n_configurations * ((n_loads + 1) * n_candidates + n_loads)
     free = available_memory()
-    if free and need > free // 2:
+    fits = not free or dense <= free // 2
+    if free and (lean > free // 2 or (storage == "dense" and not fits)):
+        what = "even computed on demand" if lean > free // 2 else "dense"
         raise PlacementError(
-            f"{source}: the scenario set would take {human_bytes(need)} ({n_configurations} "
-            f"configurations × {n_candidates}² candidate pairs), more than half of the "
-            f"{human_bytes(free)} free: use fewer candidates (candidates / exclude) or fewer "
-            f"configurations")
+            f"{source}: the scenario set would take {human_bytes(lean if what != 'dense' else dense)} "
+            f"{what} ({n_configurations} configurations × {n_candidates} candidates), more "
+            f"than half of the {human_bytes(free)} free: use fewer candidates "
+            f"(candidates / exclude) or fewer configurations"
+            + ("" if what != "dense" else ", or the lazy storage"))
+    if storage != "auto":
+        return storage
+    if fits:
+        return "dense"
+    warnings.warn(ScenarioStorageWarning(
+        f"{source}: a dense scenario set would take {human_bytes(dense)} ({n_configurations} "
+        f"configurations × {n_candidates}² candidate pairs), more than half of the "
+        f"{human_bytes(free)} free: Φ is computed on demand instead, in cached column blocks"),
+        stacklevel=3)
+    return "lazy"
+
+
+def cache_budget(cache_bytes=None) -> int:
+    """Bytes of a lazy set's block cache: ``cache_bytes``, or a quarter of the free memory
+    (256 MiB if unknown). :class:`~placement.lazy.LazyPhi` never holds more blocks than Φ has."""
+    if cache_bytes is None:
+        free = available_memory()
+        cache_bytes = free // 4 if free else 256 * 2**20
+    return int(cache_bytes)
 
 
 def build_scenarios(model: Model, configurations=None, loads=None, objective: str = "energy",
-                    candidates=None, exclude=None, n_jobs=None) -> ScenarioSet:
+                    candidates=None, exclude=None, n_jobs=None, storage: str = "auto",
+                    cache_bytes: int | None = None) -> ScenarioSet:
     """Precompute the scenario set of ``model`` (see the module docstring).
 
     ``configurations``: see :func:`configuration_models`; ``loads``: see :func:`load_sets`;
     ``objective``: ``"energy"``, ``"points"`` or ``"component"``; ``candidates`` /
-    ``exclude``: see :func:`candidate_rods`; ``n_jobs``: joblib workers (default: all cores).
+    ``exclude``: see :func:`candidate_rods`; ``n_jobs``: joblib workers (default: all cores);
+    ``storage``: ``"auto"``, ``"dense"`` or ``"lazy"`` (:func:`choose_storage`);
+    ``cache_bytes``: a lazy set's block cache (:func:`cache_budget`).
     A configuration whose K is singular raises
     :class:`~vgtcore.errors.SingularStructureError` naming it.
     """
@@ -285,13 +371,16 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     confs = configuration_models(model, configurations)
     sets = load_sets(model, loads)
     names, models = list(confs), list(confs.values())
-    check_memory(len(names), rods.size, len(sets), model.source)
+    lazy = choose_storage(storage, len(names), rods.size, len(sets), model.source) == "lazy"
     tasks = min(len(names), TASKS_PER_WORKER * effective_jobs(n_jobs, len(names)))
     chunks = np.array_split(np.arange(len(names)), tasks)
     parts = parallel_map(_configuration_forms,
-                         [([names[i] for i in c], [models[i] for i in c], rods, sets, objective)
-                          for c in chunks], n_jobs=n_jobs)
+                         [([names[i] for i in c], [models[i] for i in c], rods, sets, objective,
+                           lazy) for c in chunks], n_jobs=n_jobs)
     Phi, g, twoV = (np.concatenate(arrays) for arrays in zip(*parts))
+    if lazy:
+        Phi = LazyPhi(models, rods, objective, Phi,
+                      cache_budget(cache_bytes))
     return ScenarioSet(objective=objective, Phi=Phi, g=g, twoV=twoV,
                        configurations=tuple(confs), loads=tuple(sets),
                        candidates=tuple(model.rod_ids[i] for i in rods), rod_indices=rods,

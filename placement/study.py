@@ -12,6 +12,7 @@ A study is a TOML file (documented with a complete example in ``studies/README.m
     seed = 2000
     n_jobs = 2
     backend = "loky"                        # loky | threading | dask
+    storage = "auto"                        # auto | dense | lazy: how Φ is held
     candidates = { kinds = ["rod"] }        # or a list of rod ids, or "all"
     [configurations]                        # one of: files, grid, sequence, trajectory
     grid = { a1 = { steps = 3 }, a2 = [3.0, 3.4] }
@@ -42,6 +43,8 @@ from vgtcore.errors import VGTError
 from vgtcore.model import load_model
 from vgtcore.reduced import ReducedPair
 
+from .scenarios import STORAGES
+
 AGGREGATES = ("max", "mean")
 METHODS = ("ga", "exhaustive", "bnb", "greedy", "greedy+swap", "random")
 BACKENDS = ("loky", "threading", "dask")
@@ -65,7 +68,7 @@ METHOD_OPTIONS: dict[str, dict[str, tuple]] = {
 }
 
 _TOP = {"name", "description", "model", "reduced", "links", "objective", "aggregate", "methods",
-        "seed", "n_jobs", "backend", "output", "candidates", "configurations", "loads",
+        "seed", "n_jobs", "backend", "storage", "output", "candidates", "configurations", "loads",
         "reference", "max_per_component", *METHODS}
 _CONFIG_KINDS = ("files", "grid", "sequence", "trajectory")
 
@@ -132,6 +135,7 @@ class Study:
     configurations: Configurations
     loads: tuple[LoadSet, ...]
     reference: tuple[str, ...] | None = None
+    storage: str = "auto"
     max_per_component: int | dict | None = None
     inputs: tuple[Path, ...] = field(default=())
 
@@ -210,6 +214,10 @@ def study_from_dict(data: dict, path) -> Study:
     if n_jobs == 0 or n_jobs < -1:
         v.fail("n_jobs", f"expected a positive integer or -1 (all cores), got {n_jobs}")
     backend = v.choice(data.get("backend", "loky"), "backend", BACKENDS)
+    storage = v.choice(data.get("storage", "auto"), "storage", STORAGES)
+    if storage == "lazy" and "bnb" in methods:
+        v.fail("storage", "\"lazy\" cannot run bnb, which factors the whole Φ: use \"auto\" "
+                          "or \"dense\", or drop bnb from methods")
     output = None
     if "output" in data:
         output = base / v.string(data["output"], "output")
@@ -222,7 +230,8 @@ def study_from_dict(data: dict, path) -> Study:
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
-                 options=options, seed=seed, n_jobs=n_jobs, backend=backend, output=output,
+                 options=options, seed=seed, n_jobs=n_jobs, backend=backend, storage=storage,
+                 output=output,
                  candidates=candidates, configurations=configs, loads=loads,
                  reference=reference, max_per_component=quota,
                  inputs=tuple(dict.fromkeys(inputs)))

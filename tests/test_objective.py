@@ -244,7 +244,7 @@ def test_load_combinations_are_the_weighted_sums_of_their_cases():
         build_scenarios(model, loads={"bad": {"F7": 1.0}}, n_jobs=1)
 
 
-def test_a_scenario_set_too_large_for_memory_is_refused_before_any_work(monkeypatch):
+def test_a_dense_scenario_set_too_large_for_memory_is_refused_before_any_work(monkeypatch):
     from trusses import warren
 
     from placement import scenarios
@@ -257,6 +257,6 @@ def test_a_scenario_set_too_large_for_memory_is_refused_before_any_work(monkeypa
     monkeypatch.setattr(scenarios, "_configuration_forms",
                         lambda *a: pytest.fail("precompute started"))
     with pytest.raises(PlacementError, match=r"more than half of the .* free"):
-        build_scenarios(model, candidates=list(model.rod_ids), n_jobs=1)
+        build_scenarios(model, candidates=list(model.rod_ids), n_jobs=1, storage="dense")
     monkeypatch.undo()
     assert build_scenarios(model, candidates=list(model.rod_ids), n_jobs=1).Phi.shape == (1, c, c)

@@ -20,7 +20,6 @@ works on that alone.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 import scipy.linalg as la
@@ -65,6 +64,74 @@ class QuadraticForm:
         return np.where(self.twoV > 0, 1.0 - q / safe, 0.0)
 
 
+class CandidateColumns:
+    """Columns ``Φ[:, J]`` of one configuration's candidate matrix, on demand.
+
+    ``statics``: a :class:`~vgtcore.statics.Statics` (K factorized once); ``candidates``: rod
+    indices; ``objective``: which Φ (module docstring):
+
+    * ``"energy"`` (eqs 22-27): ``Φ[:, J] = H_fᵀ K_ff⁻¹ H_{f,J}``, |J| solves with the factor;
+    * ``"points"`` (eqs 28-30): ``Φ[:, J] = Wᵀ ξ W_J``, W (n_c, c) from n_c adjoint solves
+      ``K Z = Rᵀ`` made once;
+    * ``"component"`` (eqs 2-17): ``Φ^e[:, J] = v^eᵀ k^e⁺ v^e_J`` within each component e,
+      zero elsewhere; ``v^e`` and ``k^e⁺ v^e`` are made once per component.
+
+    Each column is computed on its own (sparse products and triangular solves per right-hand
+    side), so its value does not depend on which other columns are asked for with it.
+    :class:`Influence` takes its dense Φ from here; a lazy scenario set
+    (:mod:`placement.lazy`) takes blocks of columns.
+    """
+
+    def __init__(self, statics, candidates, objective: str):
+        if objective not in OBJECTIVES:
+            raise ModelError(f"unknown objective {objective!r} (use {', '.join(OBJECTIVES)})")
+        self.statics = statics
+        self.model = model = statics.model
+        self.candidates = np.asarray(candidates, dtype=np.intp)
+        self.objective = objective
+        self.H_c = statics.H[:, self.candidates].tocsc()
+        if objective == "energy":
+            self.H_free = self.H_c[statics.free].tocsc()
+        elif objective == "points":
+            self.dofs, self.xi = model.precision_dofs()
+            if self.dofs.size == 0:
+                raise ModelError(f"{model.source}: the points objective needs precision points")
+            R = np.zeros((model.n_dofs, self.dofs.size))
+            R[self.dofs, np.arange(self.dofs.size)] = 1.0
+            Z = statics.solve(R)                                           # K Z = Rᵀ
+            self.W = silence_columns(np.asarray((self.H_c.T @ Z).T), statics.k[self.candidates])
+        else:
+            self.components = build_components(model)
+            if not self.components:
+                raise ModelError(f"{model.source}: the component objective needs rods with "
+                                 f"a component")
+            self.blocks = []                         # (positions, v^e, k^e⁺ v^e) per component
+            for comp in self.components.values():
+                pos = np.flatnonzero(np.isin(self.candidates, comp.rods))
+                if pos.size:
+                    v = local_rod_vectors(comp, model, self.candidates[pos])
+                    self.blocks.append((pos, v, comp.pinv_apply(v)))
+
+    @property
+    def n_candidates(self) -> int:
+        return self.candidates.size
+
+    def __call__(self, J) -> np.ndarray:
+        """``Φ[:, J]`` (c, |J|) for candidate positions J (0-based)."""
+        J = np.asarray(J, dtype=np.intp)
+        if self.objective == "energy":
+            Z = self.statics.solve_free(self.H_free[:, J].toarray())
+            return np.asarray(self.H_free.T @ Z)
+        if self.objective == "points":
+            return self.W.T @ (self.xi[:, None] * self.W[:, J])
+        out = np.zeros((self.n_candidates, J.size))
+        for pos, v, kv in self.blocks:
+            inside = np.isin(J, pos)
+            if inside.any():
+                out[np.ix_(pos, np.flatnonzero(inside))] = v.T @ kv[:, np.searchsorted(pos, J[inside])]
+        return out
+
+
 class Influence:
     """Influence data of one configuration for candidate rods and load vectors.
 
@@ -90,65 +157,55 @@ class Influence:
         self.delta = statics.solve(self.F)                                 # (N, L)
         self.H_c = statics.H[:, self.candidates].tocsc()
         self.elongations = (self.H_c.T @ self.delta).T                     # g (L, c)
+        self._columns = {}
+        self._forms = {}
 
     def form(self, objective: str) -> QuadraticForm:
+        """The :class:`QuadraticForm` ``(Φ, g, 2V)`` of an objective (made once)."""
+        if objective not in self._forms:
+            Phi = _symmetric(self.columns(objective)(np.arange(self.candidates.size)))
+            self._forms[objective] = QuadraticForm(Phi, *self.load_terms(objective, Phi.diagonal()))
+        return self._forms[objective]
+
+    def columns(self, objective: str) -> CandidateColumns:
+        """The :class:`CandidateColumns` of an objective (made once)."""
+        if objective not in self._columns:
+            self._columns[objective] = CandidateColumns(self.statics, self.candidates, objective)
+        return self._columns[objective]
+
+    def load_terms(self, objective: str, diagonal: np.ndarray):
+        """``(g (L, c), 2V (L,))`` of an objective; ``diagonal``: Φ_jj (c,).
+
+        Energy (eqs 22-27): the elongations ``Hᵀδ`` and ``Fᵀδ``. Points (eqs 28-30):
+        ``Wᵀ ξ δ_c`` and ``δ_cᵀ ξ δ_c``. Component (eqs 2-27): the elongations of rods in a
+        component (Φ_jj > 0; the others correct nothing) and ``Σ_e δ_dᵀ k^e δ_d`` (eq 17).
+        """
+        columns = self.columns(objective)
         if objective == "energy":
-            return self.energy_form
+            return self.elongations, np.einsum("nl,nl->l", self.F, self.delta)
         if objective == "points":
-            return self.points_form
-        if objective == "component":
-            return self.component_form
-        raise ModelError(f"unknown objective {objective!r} (use {', '.join(OBJECTIVES)})")
-
-    @cached_property
-    def energy_form(self) -> QuadraticForm:
-        """(Φ, g, 2V) of the whole-structure energy objective (eqs 22-27)."""
-        free = self.statics.free
-        Hf = self.H_c[free].toarray()
-        Phi = Hf.T @ self.statics.solve_free(Hf)
-        twoV = np.einsum("nl,nl->l", self.F, self.delta)
-        return QuadraticForm(_symmetric(Phi), self.elongations, twoV)
-
-    @cached_property
-    def points_form(self) -> QuadraticForm:
-        """(Wᵀ ξ W, Wᵀ ξ δ_c, δ_cᵀ ξ δ_c) of the precision-point objective (eqs 28-30)."""
-        W, d, xi = self.points_data
-        Phi = W.T @ (xi[:, None] * W)
-        g = (d * xi) @ W
-        twoV = np.einsum("lc,lc->l", d * xi, d)
-        return QuadraticForm(_symmetric(Phi), g, twoV)
-
-    @cached_property
-    def points_data(self):
-        """``W`` (n_c, c) by n_c adjoint solves, ``δ_c`` (L, n_c), weights ξ (n_c,)."""
-        dofs, xi = self.model.precision_dofs()
-        if dofs.size == 0:
-            raise ModelError(f"{self.model.source}: the points objective needs precision points")
-        R = np.zeros((self.model.n_dofs, dofs.size))
-        R[dofs, np.arange(dofs.size)] = 1.0
-        Z = self.statics.solve(R)                                          # K Z = Rᵀ
-        W = silence_columns(np.asarray((self.H_c.T @ Z).T), self.statics.k[self.candidates])
-        return W, self.delta[dofs].T, xi
-
-    @cached_property
-    def component_form(self) -> QuadraticForm:
-        """Block-diagonal (Φ^e, g, Σ 2V^e) of the component-wise objective (eqs 2-27)."""
-        model = self.model
-        c = self.candidates.size
-        Phi = np.zeros((c, c))
+            d = self.delta[columns.dofs].T                                 # δ_c (L, n_c)
+            return (d * columns.xi) @ columns.W, np.einsum("lc,lc->l", d * columns.xi, d)
         twoV = np.zeros(len(self.load_names))
-        components = build_components(model)
-        if not components:
-            raise ModelError(f"{model.source}: the component objective needs rods with a component")
-        for comp in components.values():
+        for comp in columns.components.values():
             _, d_def = comp.split(comp.to_local(self.delta))               # (n_e, L)
             twoV += np.einsum("nl,nl->l", d_def, comp.k @ d_def)
-            pos = np.flatnonzero(np.isin(self.candidates, comp.rods))
-            if pos.size:
-                v = local_rod_vectors(comp, model, self.candidates[pos])
-                Phi[np.ix_(pos, pos)] = v.T @ comp.pinv_apply(v)
-        g = self.elongations * (Phi.diagonal() > 0)   # rods in no component correct nothing
-        return QuadraticForm(_symmetric(Phi), g, twoV)
+        return self.elongations * (diagonal > 0), twoV
+
+    @property
+    def energy_form(self) -> QuadraticForm:
+        """(Φ, g, 2V) of the whole-structure energy objective (eqs 22-27)."""
+        return self.form("energy")
+
+    @property
+    def points_form(self) -> QuadraticForm:
+        """(Wᵀ ξ W, Wᵀ ξ δ_c, δ_cᵀ ξ δ_c) of the precision-point objective (eqs 28-30)."""
+        return self.form("points")
+
+    @property
+    def component_form(self) -> QuadraticForm:
+        """Block-diagonal (Φ^e, g, Σ 2V^e) of the component-wise objective (eqs 2-27)."""
+        return self.form("component")
 
 
 def _symmetric(M: np.ndarray) -> np.ndarray:
