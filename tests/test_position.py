@@ -110,6 +110,7 @@ def run_both_assemblies(monkeypatch, solve, n_free):
     """``solve()`` with dense (DENSE_LIMIT = n_free) then sparse (n_free − 1) assembly; checks
     that every factorized matrix is of the expected kind."""
     results = []
+    monkeypatch.setattr(position, "LEAN_LIMIT", 0)          # the general path
     for limit, dense in ((n_free, True), (n_free - 1, False)):
         monkeypatch.setattr(position, "DENSE_LIMIT", limit)
         with mock.patch.object(position, "factorize", wraps=position.factorize) as spy:
@@ -225,7 +226,8 @@ def test_3d_platform_reaches_the_lengths():
     (fourbar, {"act": 1.3}),
     (platform, {"a0": 1.25, "a1": 0.95}),
 ])
-def test_direct_newton_converges_quadratically(build, setting):
+def test_direct_newton_converges_quadratically(build, setting, monkeypatch):
+    monkeypatch.setattr(position, "LEAN_LIMIT", 0)          # the general path (eq 59)
     m = build()
     res = solve_direct(m, {k: v * m.lengths[m.rod_index(k)] for k, v in setting.items()},
                        tol=1e-14)
@@ -453,14 +455,18 @@ def flap():
         "supports": {"P": ["x", "y"], "G": ["x", "y"]}}, source="flap")
 
 
-def test_a_jump_to_the_mirrored_branch_is_refused_and_substeps_avoid_it():
-    """Lengths alone cannot tell a component from its mirror image: the solver must."""
+def test_a_jump_to_the_mirrored_branch_is_refused_and_substeps_avoid_it(monkeypatch):
+    """Lengths alone cannot tell a component from its mirror image: the solver must. The
+    general path's eq-59 Newton jumps and is refused; the lean path stays on the branch."""
     model = flap()
     length = 0.78 * model.lengths[model.rod_index("act")]
+    lean = solve_direct(model, {"act": length}, tol=1e-13)
+    monkeypatch.setattr(position, "LEAN_LIMIT", 0)
     with pytest.raises(ConvergenceError, match="mirror-image assembly of component 'c'"):
         solve_direct(model, {"act": length})
     step = solve_direct_sequence(model, [{"act": length}]).steps[0]
     assert "sub-steps" in step.message
+    np.testing.assert_allclose(lean.x, step.x, atol=1e-9)
     # closed form: R on its two circles on the side of P→G it started on, S turned with it
     c = model.coords
     P, G, R0, S0 = (c[model.node_index(k)] for k in ("P", "G", "R", "S"))
@@ -505,7 +511,9 @@ def toggle_phi_terms(L):
     return grad, hess
 
 
-def test_safeguarded_step_when_eq59_is_indefinite_keeps_the_nearest_branch():
+def test_safeguarded_step_when_eq59_is_indefinite_keeps_the_nearest_branch(monkeypatch):
+    lean = solve_direct(toggle(0.05), {"act": 1.009 * toggle(0.05).lengths[1]}, tol=1e-13)
+    monkeypatch.setattr(position, "LEAN_LIMIT", 0)          # the general path (eq 59)
     m = toggle(0.05)
     B0 = m.coords[m.node_index("B")]
     l = m.lengths[m.rod_index("act")]
@@ -522,6 +530,7 @@ def test_safeguarded_step_when_eq59_is_indefinite_keeps_the_nearest_branch():
     assert res.history["safeguarded"][0] and not res.history["safeguarded"][-1]
     B = circle_intersection([0, 0], 1.0, [2, 0], L, side_of([0, 0], [2, 0], B0))
     np.testing.assert_allclose(res.x[m.node_index("B")], B, atol=1e-10)
+    np.testing.assert_allclose(lean.x[m.node_index("B")], B, atol=1e-10)
     assert B[1] > 0
 
 
@@ -558,3 +567,72 @@ def test_sequence_set_up_and_checks_run_once_per_sequence():
                            side_effect=position._Direct.__init__) as spy:
         solve_direct_sequence(m, [{"a1": s0 * (1 + 0.01 * k)} for k in range(1, 5)])
         assert spy.call_count == 1
+
+
+# ---------------------------------------------------------------------------------------
+# the lean path of small models (LEAN_LIMIT)
+# ---------------------------------------------------------------------------------------
+
+def test_lean_rod_terms_match_finite_differences():
+    """``_Rods``: lengths, Jacobian (eq 42) and the second derivative of eq 36 along v."""
+    m = platform()
+    rng = np.random.default_rng(5)
+    X = m.coords + 0.05 * rng.standard_normal(m.coords.shape)
+    rods = position._Rods(m, m.free_dofs)
+    rods.fix(X)
+    z = X.reshape(-1)[m.free_dofs]
+    r, l = rods.lengths(z)
+    np.testing.assert_allclose(l, np.linalg.norm(X[m.rod_nodes[:, 1]] - X[m.rod_nodes[:, 0]],
+                                                 axis=1), rtol=1e-14)
+    c, J = rods.jacobian(r, l)
+    v = rng.standard_normal(z.size)
+    h = 1e-4
+    lp, lm_ = rods.lengths(z + h * v)[1], rods.lengths(z - h * v)[1]
+    np.testing.assert_allclose(J @ v, (lp - lm_) / (2 * h), atol=1e-8)
+    np.testing.assert_allclose(rods.curvature(c, l, v), (lp - 2 * l + lm_) / h ** 2, atol=1e-6)
+    np.testing.assert_allclose(J, expanded_rod_vectors(X, m.rod_nodes).toarray()[m.free_dofs].T,
+                               atol=1e-15)
+
+
+@pytest.mark.parametrize("build, setting", [
+    (fourbar, {"act": 1.3}),
+    (platform, {"a0": 1.25, "a1": 0.95}),
+])
+def test_lean_direct_matches_the_general_path_and_converges_cubically(build, setting,
+                                                                       monkeypatch):
+    m = build()
+    lengths = {k: v * m.lengths[m.rod_index(k)] for k, v in setting.items()}
+    lean = solve_direct(m, lengths, tol=1e-14)
+    e = np.array(lean.history["max_length_error"])
+    pairs = [(e[k], e[k + 1]) for k in range(len(e) - 1) if 1e-6 < e[k] < 0.1]
+    assert pairs and max(b / a ** 3 for a, b in pairs) < 50.0    # e_{k+1} <= C e_k³
+    assert lean.history["accelerated"][-1]
+    monkeypatch.setattr(position, "LEAN_LIMIT", 0)
+    general = solve_direct(m, lengths, tol=1e-14)
+    assert lean.nit < general.nit
+    np.testing.assert_allclose(lean.x, general.x, atol=1e-12)
+
+
+def test_lean_sequences_match_the_general_path(monkeypatch):
+    """vgt4_reduced sweep (direct) and Fig. 7 trajectory (inverse): same solutions; the
+    inverse iterates are Newton's of eq 78 on either path, so the iterations agree too."""
+    m = load_model(os.path.join(MODELS, "vgt4_reduced.toml"))
+    acts = m.rods_of_kind("actuator")
+    settings = [{m.rod_ids[i]: m.lengths[i] * (1 - 0.02 * k) for i in acts} for k in range(1, 6)]
+    f7 = fig7()
+    P0 = f7.coords[f7.node_index("P")]
+    targets = [{"P": P0 + [0.03 * k, -0.02 * k]} for k in range(1, 5)]
+    lean_d = solve_direct_sequence(m, settings)
+    lean_i = solve_inverse_sequence(f7, targets)
+    monkeypatch.setattr(position, "LEAN_LIMIT", 0)
+    general_d = solve_direct_sequence(m, settings)
+    general_i = solve_inverse_sequence(f7, targets)
+    for a, b in zip(lean_d.steps, general_d.steps):
+        np.testing.assert_allclose(a.x, b.x, atol=1e-9)
+    assert lean_d.total_nit < general_d.total_nit
+    assert lean_i.nit == general_i.nit
+    for a, b in zip(lean_i.steps, general_i.steps):
+        np.testing.assert_allclose(a.x, b.x, atol=1e-12)
+        np.testing.assert_allclose(list(a.multipliers.values()), list(b.multipliers.values()),
+                                   atol=1e-9)
+

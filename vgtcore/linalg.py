@@ -58,6 +58,30 @@ def factorize(A, spd: bool = False):
     return lu if _regular(np.abs(pivots)) else None
 
 
+def cholesky(A: np.ndarray):
+    """Upper Cholesky factor of a small dense SPD matrix (LAPACK ``potrf``), or ``None`` when
+    it is not positive definite or singular (as :func:`factorize`); solve with
+    ``lapack.dpotrs(factor, rhs)[0]``. The lean path of the position solvers: no factor
+    object, two reductions for the pivot test."""
+    c, info = lapack.dpotrf(A)
+    if info:
+        return None
+    d = c.diagonal()
+    lo, hi = d.min(), d.max()
+    return c if lo * lo >= SINGULAR_PIVOT * hi * hi > 0 else None
+
+
+def lu_solve(A: np.ndarray, rhs: np.ndarray):
+    """``A⁻¹ rhs`` for a small dense matrix by LAPACK ``gesv`` (LU with partial pivoting), or
+    ``None`` when ``A`` is singular (the pivot test of :func:`factorize`)."""
+    lu, _, x, info = lapack.dgesv(A, rhs)
+    if info:
+        return None
+    d = np.abs(lu.diagonal())
+    lo, hi = d.min(), d.max()
+    return x if lo >= SINGULAR_PIVOT * hi > 0 else None
+
+
 def _dense_factor(A: np.ndarray, spd: bool):
     if spd:
         c, info = lapack.dpotrf(A)

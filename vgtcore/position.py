@@ -54,6 +54,16 @@ solve, every actuator outside its bounds gets the constraint ``l_i = bound`` (a 
 its own) and the problem is solved again from there; a bound whose multiplier has the wrong
 sign (it pulls instead of pushing) is released. ``active_bounds`` lists those that hold.
 
+**Lean path** (models up to :data:`LEAN_LIMIT` free DOFs, e.g. the 16-DOF VGTs of the paper).
+Per-call overhead, not arithmetic, is the cost at this size, so the rod geometry is kept as
+dense arrays over the free DOFs (:class:`_Rods`: ``r = A z + r0``, Jacobian rows ``h_iᵀ``) and
+each iteration is a handful of whole-array products and one LAPACK call. The inverse problem
+takes the same Newton iterates of eq 78 there (``B`` filled in place, LU by ``gesv``). The
+direct problem steps by Gauss–Newton with the second-order term of the lengths
+(:meth:`_Direct.accelerated`, eq 36 along the step): cubic convergence, about two iterations
+per warm-started step of a sequence instead of four, the same solutions as eq-59 Newton; far
+from the solution the Gauss–Newton part is the safeguard, as above.
+
 **Assembly.** Gradients and Newton matrices are summed from per-rod local terms (``h_i``,
 ``ḡ_i``, ``t̄_i`` over the rod's 2·dim DOFs) straight onto the free DOFs through index maps
 fixed once per model, set of eliminated DOFs and set of constraints (:class:`_Assembly`):
@@ -76,10 +86,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
+from scipy.linalg import lapack
 
 from .errors import ConvergenceError, ModelError, SingularStructureError
 from .geometry import expanded_rod_vectors, rod_dofs, rod_vectors
-from .linalg import factorize
+from .linalg import cholesky, factorize, lu_solve
 from .statics import DENSE_MODE_LIMIT
 
 #: relative pivot below which a constraint row is dependent in the rank-revealing QR
@@ -94,6 +105,12 @@ NEWTON_RANGE = 1e-2
 ROUND_OFF = 2 * np.finfo(float).eps
 #: free DOFs up to which the Newton matrices are dense (LAPACK); sparse (SuperLU) above
 DENSE_LIMIT = 100
+#: free DOFs up to which the direct problem takes the lean dense path (:class:`_Rods`)
+LEAN_LIMIT = 32
+#: entries up to which the orientation map of _Mirror is a dense array (sparse above)
+MIRROR_DENSE = 10 ** 6
+#: largest ratio of the second-order to the first-order part of an accelerated step
+ACCEL_LIMIT = 0.75
 
 
 @dataclass(frozen=True)
@@ -260,6 +277,52 @@ def _newton_terms(asm: _Assembly, local, weights):
     return asm.vector(force[:, None] * h), asm.matrix(blocks, h)
 
 
+class _Rods:
+    """Rod geometry over the free DOFs as dense arrays, for the lean path of small models.
+
+    ``r_i = x_b − x_a`` is affine in the free coordinates ``z``: ``r = A z + r0`` with ``A``
+    (b, dim, n) of ±1 and ``r0`` the part of the eliminated DOFs (set by :meth:`fix`). The
+    Jacobian ``∂l/∂z`` has the rows ``h_iᵀ`` over the free DOFs (eq 42), ``c_iᵀ A_i``; the
+    second derivative of ``l_i`` along a step ``v`` is ``(|ṙ_i|² − (c_i·ṙ_i)²) / l_i`` with
+    ``ṙ_i = A_i v`` (the term of eq 36). Everything is one product or reduction over all rods.
+    """
+
+    def __init__(self, model, free: np.ndarray):
+        dim, b = model.dim, model.n_rods
+        pos = np.full(model.n_dofs, -1, dtype=np.intp)
+        pos[free] = np.arange(free.size)
+        loc = pos[rod_dofs(model.rod_nodes, dim)].reshape(b, 2, dim)
+        A = np.zeros((b, dim, free.size))
+        for end, sign in ((0, -1.0), (1, 1.0)):
+            i, d = np.nonzero(loc[:, end] >= 0)
+            A[i, d, loc[i, end, d]] = sign
+        self.A, self.A2 = A, A.reshape(b * dim, free.size)
+        self.free, self.rod_nodes, self.shape = free, model.rod_nodes, (b, dim)
+        self.r0 = np.zeros(b * dim)
+
+    def fix(self, X: np.ndarray):
+        """Take the eliminated coordinates (supports, prescribed nodes) from ``X``."""
+        x = np.array(X, dtype=float).reshape(-1)
+        x[self.free] = 0.0
+        x = x.reshape(X.shape)
+        self.r0 = (x[self.rod_nodes[:, 1]] - x[self.rod_nodes[:, 0]]).reshape(-1)
+
+    def lengths(self, z: np.ndarray):
+        """Rod vectors ``r`` (b, dim) and lengths ``l`` at free coordinates ``z``."""
+        r = (self.A2 @ z + self.r0).reshape(self.shape)
+        return r, np.sqrt(np.einsum("ij,ij->i", r, r))
+
+    def jacobian(self, r: np.ndarray, l: np.ndarray):
+        """Unit vectors ``c`` (b, dim) and ``J = ∂l/∂z`` (b, n; eq 42)."""
+        c = r / l[:, None]
+        return c, np.matmul(c[:, None, :], self.A)[:, 0]
+
+    def curvature(self, c: np.ndarray, l: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``vᵀ (∂²l_i/∂z²) v`` per rod: ``(|ṙ|² − (c·ṙ)²) / l`` with ``ṙ = A v`` (eq 36)."""
+        rdot = (self.A2 @ v).reshape(self.shape)
+        return (np.einsum("ij,ij->i", rdot, rdot) - np.einsum("ij,ij->i", c, rdot) ** 2) / l
+
+
 def _extent(model) -> float:
     return max(float(np.ptp(model.coords, axis=0).max()), float(model.lengths.max()))
 
@@ -277,33 +340,54 @@ def _check_step(model, extent, what, step, k, report) -> float:
 # ---------------------------------------------------------------------------------------
 
 class _Mirror:
-    """The nodes of each component of a model, grouped (contiguous) for :meth:`flipped`."""
+    """The orientation test of :func:`mirrored_components` against fixed reference
+    coordinates ``X0``, reduced to one product per call.
 
-    def __init__(self, model):
+    With ``p`` the nodes of a component at ``X0`` about their centroid, the cross-covariance
+    ``Σ p (q − q̄)ᵀ = Σ p qᵀ`` is linear in the coordinates ``q``: the map ``W`` from the
+    coordinates to every component's matrix is set up here, once. Only the components whose
+    nodes span the plane (2D) or space (3D) at ``X0`` are kept.
+    """
+
+    def __init__(self, model, X0: np.ndarray):
+        dim = model.dim
         comps = model.components
-        self.names = list(comps)
-        self.dim = model.dim
-        if not comps:
-            return
-        pairs = np.array([(node, k) for k, name in enumerate(self.names)
-                          for node in np.unique(model.rod_nodes[comps[name]])])
-        self.node, self.group = pairs[:, 0], pairs[:, 1]
-        self.starts = np.flatnonzero(np.r_[True, self.group[1:] != self.group[:-1]])
-        self.count = np.bincount(self.group, minlength=len(self.names))[:, None]
+        names = list(comps)
+        pairs = np.array([(node, k) for k, name in enumerate(names)
+                          for node in np.unique(model.rod_nodes[comps[name]])],
+                         dtype=np.intp).reshape(-1, 2)
+        node, group = pairs.T
+        centroid = np.zeros((len(names), dim))
+        np.add.at(centroid, group, X0[node])
+        P = X0[node] - (centroid / np.maximum(np.bincount(group, minlength=len(names)), 1)[:, None])[group]
+        spread = np.zeros((len(names), dim, dim))
+        np.add.at(spread, group, P[:, :, None] * P[:, None, :])
+        size = np.einsum("kii->k", spread) ** dim
+        keep = np.flatnonzero(np.linalg.det(spread) > 1e-9 * size) if names else []
+        self.names = [names[k] for k in keep]
+        self.dim = dim
+        rows = np.full(len(names), -1, dtype=np.intp)
+        rows[keep] = np.arange(len(keep))
+        sel = rows[group] >= 0
+        d, e = np.meshgrid(np.arange(dim), np.arange(dim), indexing="ij")
+        entries = (np.repeat(P[sel], dim, axis=1).ravel(),
+                   (((rows[group[sel], None, None] * dim + d) * dim + e).ravel(),
+                    (node[sel, None, None] * dim + e).ravel()))
+        shape = (len(keep) * dim * dim, model.n_dofs)
+        if shape[0] * shape[1] <= MIRROR_DENSE:
+            self.W = np.zeros(shape)
+            self.W[entries[1]] = entries[0]
+        else:
+            self.W = sp.csr_matrix(entries, shape=shape)
 
-    def flipped(self, X0: np.ndarray, X: np.ndarray) -> list[str]:
+    def flipped(self, X: np.ndarray) -> list[str]:
         """Components whose nodes at ``X`` mirror those at ``X0`` (see mirrored_components)."""
         if not self.names:
             return []
-        Y = np.stack([X0[self.node], X[self.node]])                    # (2, nodes, dim)
-        Y = Y - (np.add.reduceat(Y, self.starts, axis=1) / self.count)[:, self.group]
-        P, Q = Y
-        # per component: spread Σ p pᵀ and cross-covariance Σ p qᵀ, and their determinants
-        sums = np.add.reduceat(P[:, None, :, None] * Y.transpose(1, 0, 2)[:, :, None, :],
-                               self.starts)                              # (k, 2, dim, dim)
-        spread, det = np.linalg.det(sums).T
-        size = np.einsum("kii->k", sums[:, 0]) ** self.dim
-        return [self.names[i] for i in np.flatnonzero((det < 0) & (spread > 1e-9 * size))]
+        M = (self.W @ X.reshape(-1)).reshape(-1, self.dim, self.dim)
+        det = (M[:, 0, 0] * M[:, 1, 1] - M[:, 0, 1] * M[:, 1, 0] if self.dim == 2
+               else np.linalg.det(M))
+        return [self.names[i] for i in np.flatnonzero(det < 0)] if det.min() < 0 else []
 
 
 def mirrored_components(model, X0: np.ndarray, X: np.ndarray) -> list[str]:
@@ -315,7 +399,7 @@ def mirrored_components(model, X0: np.ndarray, X: np.ndarray) -> list[str]:
     makes it negative. Components whose nodes span less than the plane (2D) or space (3D)
     cannot be mirrored and are skipped.
     """
-    return _Mirror(model).flipped(X0, X)
+    return _Mirror(model, np.asarray(X0, dtype=float)).flipped(np.asarray(X, dtype=float))
 
 
 # ---------------------------------------------------------------------------------------
@@ -348,12 +432,19 @@ class _Direct:
         self.model = model
         self.free = model.free_dofs
         self.rods = np.arange(model.n_rods)
-        self.asm = _Assembly(model, self.free)
         self.extent = _extent(model)
         self.cap = STEP_CAP * self.extent
-        self.mirror = _Mirror(model)
-        gbar = _local_terms(model.coords, model.rod_nodes)[2]
-        if factorize(self.asm.matrix(gbar), spd=True) is None:
+        self.mirror = _Mirror(model, model.coords)
+        if self.free.size <= LEAN_LIMIT:        # the lean path (see accelerated)
+            self.lean = _Rods(model, self.free)
+            self.lean.fix(model.coords)
+            J = self.lean.jacobian(*self.lean.lengths(model.coords.reshape(-1)[self.free]))[1]
+            regular = self.free.size > 0 and cholesky(J.T @ J) is not None
+        else:
+            self.lean, self.asm = None, _Assembly(model, self.free)
+            gbar = _local_terms(model.coords, model.rod_nodes)[2]
+            regular = factorize(self.asm.matrix(gbar), spd=True) is not None
+        if not regular:
             raise SingularStructureError(
                 f"{model.source}: {what}: the model is a mechanism with these lengths set "
                 f"(G of eq 32 is singular over the free DOFs; check `vgt`'s mobility)")
@@ -376,7 +467,10 @@ class _Direct:
         return None, True
 
     def newton(self, X0: np.ndarray, L, tol, max_iter, what) -> PositionResult:
-        """Newton on φ of eq 40 from ``X0`` (eqs 50-51, 53, 59, safeguarded: see module)."""
+        """Newton on φ of eq 40 from ``X0`` (eqs 50-51, 53, 59, safeguarded: see module);
+        on the lean path (up to :data:`LEAN_LIMIT` free DOFs) :meth:`accelerated`."""
+        if self.lean is not None:
+            return self.accelerated(X0, L, tol, max_iter, what)
         model, free = self.model, self.free
         X = np.array(X0, dtype=float)
         x = X.reshape(-1)
@@ -395,7 +489,7 @@ class _Direct:
             hist["phi"].append(0.5 * float(dL @ dL))
             hist["max_length_error"].append(float(np.abs(dL).max()))
             if hist["max_length_error"][-1] <= accept:
-                flipped = self.mirror.flipped(X0, X)
+                flipped = self.mirror.flipped(X)
                 if flipped:
                     raise ConvergenceError(
                         f"{model.source}: {what} jumped to the mirror-image assembly of "
@@ -417,6 +511,74 @@ class _Direct:
             hist["step_norm"].append(_check_step(model, self.extent, what, step, k + 1, report))
             x[free] += step
             hist["safeguarded"].append(safeguarded)
+        raise ConvergenceError(f"{model.source}: {what} did not converge ({report()})")
+
+
+    def accelerated(self, X0: np.ndarray, L, tol, max_iter, what) -> PositionResult:
+        """Gauss–Newton with the second-order term of the lengths, on the lean path.
+
+        The step meets the lengths to second order along it: ``δ = δ₁ + δ₂`` with
+        ``G δ₁ = −Σ δL_i h_i`` (``G = JᵀJ``, eqs 32, 53) and ``G δ₂ = −½ Σ κ_i h_i``, ``κ_i``
+        the second derivative of ``l_i`` along ``δ₁`` (:meth:`_Rods.curvature`, eq 36): one
+        Cholesky factorization, two solves. Convergence is cubic (``δ₂`` cancels the
+        quadratic error of the linearized lengths), so a warm-started step of a sequence
+        takes two iterations where Newton on eq 59 takes four. ``δ₂`` is taken only while
+        ``|δ₂| ≤`` :data:`ACCEL_LIMIT` ``· |δ₁|`` (max-norms; far from the solution the
+        expansion is not to be trusted), and the step is capped as in the module docstring.
+        ``history["accelerated"]`` marks the steps that took ``δ₂``.
+        """
+        model, free, rods = self.model, self.free, self.lean
+        X0 = np.asarray(X0, dtype=float)
+        z = X0.reshape(-1)[free]
+        scale = float(L.sum()) / L.size
+        accept = max(tol * scale, ROUND_OFF * float(np.abs(X0).max()))
+        hist = {"phi": [], "max_length_error": [], "step_norm": [], "accelerated": []}
+
+        def report():
+            return (f"phi = {hist['phi'][-1]:.3g}, max length error = "
+                    f"{hist['max_length_error'][-1]:.3g} m after "
+                    f"{len(hist['step_norm'])} iterations")
+
+        for k in range(max_iter + 1):
+            r, l = rods.lengths(z)
+            dL = l - L
+            err = float(np.abs(dL).max())
+            hist["phi"].append(0.5 * float(dL @ dL))
+            hist["max_length_error"].append(err)
+            if err <= accept:
+                X = X0.copy()
+                X.reshape(-1)[free] = z
+                flipped = self.mirror.flipped(X)
+                if flipped:
+                    raise ConvergenceError(
+                        f"{model.source}: {what} jumped to the mirror-image assembly of "
+                        f"component {flipped[0]!r} (the lengths are met, but on another "
+                        f"branch): take smaller steps ({report()})")
+                return PositionResult(X, l, True, k, hist["phi"][-1], err, hist,
+                                      f"converged in {k} iterations")
+            if k == max_iter:
+                break
+            if k > 0 and hist["step_norm"][-1] <= 1e-3 * tol * scale:
+                raise ConvergenceError(f"{model.source}: {what} stalled: the lengths cannot be "
+                                       f"reached ({report()})")
+            c, J = rods.jacobian(r, l)
+            factor = cholesky(J.T @ J)
+            if factor is None:
+                raise ConvergenceError(f"{model.source}: {what}: G (eq 32) became singular at "
+                                       f"iteration {k + 1}: a singular position or lengths out "
+                                       f"of reach ({report()})")
+            step = lapack.dpotrs(factor, J.T @ dL)[0]                       # −δ₁
+            second = 0.5 * lapack.dpotrs(factor, J.T @ rods.curvature(c, l, step))[0]
+            norm = float(np.abs(step).max())
+            accelerated = float(np.abs(second).max()) <= ACCEL_LIMIT * norm
+            if accelerated:
+                step += second                                               # −δ₁ − δ₂
+                norm = float(np.abs(step).max())
+            if norm > self.cap:
+                step *= self.cap / norm
+            hist["step_norm"].append(_check_step(model, self.extent, what, step, k + 1, report))
+            hist["accelerated"].append(accelerated)
+            z = z - step
         raise ConvergenceError(f"{model.source}: {what} did not converge ({report()})")
 
 
@@ -474,8 +636,10 @@ def _substepped(direct, X, L0, L1, tol, max_iter, max_halvings, what) -> Positio
             if h == max_halvings:
                 raise
         else:
-            return replace(result, nit=nit, message=f"converged in {nit} iterations"
-                           + (f" over {n_sub} sub-steps" if n_sub > 1 else ""))
+            if n_sub == 1:
+                return result
+            return replace(result, nit=nit,
+                           message=f"converged in {nit} iterations over {n_sub} sub-steps")
 
 
 # ---------------------------------------------------------------------------------------
@@ -549,6 +713,9 @@ class _Inverse:
                     "d_phi": tol * self.sigma * ell ** 2}
         self.extent = _extent(model)
         self._assemblies = {}
+        self.lean = _Rods(model, self.free) if self.free.size <= LEAN_LIMIT else None
+        self.s_rod = np.zeros(model.n_rods)
+        self.s_rod[self.springs] = self.s
         self._check_mechanism(X, what)
 
     # -- structure ---------------------------------------------------------------------
@@ -563,6 +730,17 @@ class _Inverse:
     def _check_mechanism(self, X, what):
         """Refuse springs and targets that leave a free mode (B of eq 74 singular at ``X``)."""
         if self.free.size == 0:
+            return
+        if self.lean is not None:
+            self.lean.fix(X)
+            r, l = self.lean.lengths(X.reshape(-1)[self.free])
+            B = np.zeros((self.free.size + self.cons.size,) * 2)
+            self._lean_terms(r, l, l, self.cons, np.zeros(self.cons.size), B)
+            if lu_solve(B, np.ones(B.shape[0])) is None:
+                raise SingularStructureError(
+                    f"{self.model.source}: {what}: with these targets the springs and rods "
+                    f"leave a free mode, or rods are redundant (B of eq 74 is singular at the "
+                    f"start)")
             return
         local = _local_terms(X, self.model.rod_nodes)
         D = local[0][self.springs]
@@ -590,6 +768,8 @@ class _Inverse:
     # -- Newton ------------------------------------------------------------------------
     def newton(self, X, D, bounds: dict, lam0, what):
         """Newton on eq 69 from coordinates ``X`` with bound constraints {rod: length}."""
+        if self.lean is not None and self.free.size:
+            return self.lean_newton(X, D, bounds, lam0, what)
         model, free = self.model, self.free
         bound_rods = np.array(sorted(bounds), dtype=np.intp)
         asm = self._assembly(bound_rods)
@@ -638,6 +818,90 @@ class _Inverse:
             if all(met.values()):
                 return X, lam, crit, k, hist
             if met["d_lambda"] and met["d_phi"] and hist["step_norm"][-1] < self.tol * self.ell:
+                raise ConvergenceError(f"{model.source}: {what} stalled with rod lengths "
+                                       f"still wrong: a target out of reach ({report()})")
+        raise ConvergenceError(f"{model.source}: {what} did not converge in "
+                               f"{self.max_iter} iterations ({report()})")
+
+    def _lean_terms(self, r, l, rest, cons, lam, B):
+        """Gradient (eq 63) over the free DOFs and the Jacobian at rod vectors ``r``; ``B``
+        (eq 74, Hessian of eq 77 bordered by the rows ``h_iᵀ`` of ``cons``) filled in place.
+        ``f = s (l − rest) + λ`` per rod; ``w_t = f / l``, ``w_g = s − w_t`` (eqs 59, 77)."""
+        n, A2 = self.free.size, self.lean.A2
+        J = self.lean.jacobian(r, l)[1]
+        f = self.s_rod * (l - rest)
+        f[cons] += lam
+        wt = f / l
+        B[:n, :n] = J.T @ ((self.s_rod - wt)[:, None] * J) + A2.T @ (
+            np.repeat(wt, self.model.dim)[:, None] * A2)
+        Jc = J[cons]
+        B[:n, n:] = Jc.T
+        B[n:, :n] = Jc
+        return J.T @ f, J
+
+    def lean_newton(self, X, D, bounds: dict, lam0, what):
+        """:meth:`newton` on the lean path (:class:`_Rods`): the same iterates, with the
+        gradient (eq 63) ``Jᵀ f`` and the Hessian (eq 77) ``Jᵀ diag(w_g) J + Σ w_t A_iᵀ A_i``
+        (``t̄_i = A_iᵀ A_i`` over the free DOFs) from the dense Jacobian, ``B`` (eq 74) filled
+        in place and solved by LAPACK's LU. Per rod, with ``f`` the force of ``_weights``:
+        ``w_t = f / l`` and ``w_g = s − w_t`` (``s`` zero but at springs)."""
+        model, free, rods = self.model, self.free, self.lean
+        n = free.size
+        bound_rods = np.array(sorted(bounds), dtype=np.intp)
+        cons = np.concatenate([self.cons, bound_rods])
+        Lc = np.concatenate([self.L_cons, [bounds[i] for i in bound_rods]])
+        checked = np.concatenate([self.rods, bound_rods])
+        Lchk = np.concatenate([self.L, [bounds[i] for i in bound_rods]])
+        lam = np.zeros(cons.size) if lam0 is None else np.array(lam0, dtype=float)
+        X = np.array(X, dtype=float)
+        rods.fix(X)
+        z = X.reshape(-1)[free]
+        s, springs = self.s, self.springs
+        rest = np.zeros(model.n_rods)
+        rest[springs] = D
+        B = np.zeros((n + cons.size, n + cons.size))
+        hist = {"phi": [], "constraint_sq": [], "d_lambda": [], "step_norm": []}
+
+        def report():
+            if not hist["phi"]:
+                return "no step taken"
+            return (f"sum of squared rod length errors = {hist['constraint_sq'][-1]:.3g} m², "
+                    f"max multiplier change = {hist['d_lambda'][-1]:.3g}, "
+                    f"phi = {hist['phi'][-1]:.3g} after {len(hist['phi'])} iterations")
+
+        r, l = rods.lengths(z)
+        dD = l[springs] - D
+        phi = 0.5 * float(s @ (dD * dD))
+        for k in range(1, self.max_iter + 1):
+            grad, J = self._lean_terms(r, l, rest, cons, lam, B)
+            dq = lu_solve(B, np.concatenate([-grad, Lc - l[cons]]))
+            if dq is None:
+                raise ConvergenceError(
+                    f"{model.source}: {what}: B (eq 74) became singular at iteration {k}: "
+                    f"a target out of reach or a singular position ({report()})")
+            step, dlam = dq[:n], dq[n:]
+            norm = _check_step(model, self.extent, what, step, k, report)
+            z = z + step
+            lam = lam + dlam
+            r, l = rods.lengths(z)
+            dD = l[springs] - D
+            phi_new = 0.5 * float(s @ (dD * dD))
+            e = l[checked] - Lchk
+            csq = float(e @ e)
+            crit = {"d_lambda": self.sigma * float(np.abs(dlam).max(initial=0.0)),
+                    "constraint_sq": csq, "d_phi": self.sigma * abs(phi_new - phi)}
+            phi = phi_new
+            hist["phi"].append(self.sigma * phi)
+            hist["constraint_sq"].append(csq)
+            hist["d_lambda"].append(crit["d_lambda"])
+            hist["step_norm"].append(norm)
+            eps = self.eps
+            if (crit["d_lambda"] < eps["d_lambda"] and csq < eps["constraint_sq"]
+                    and crit["d_phi"] < eps["d_phi"]):
+                X.reshape(-1)[free] = z
+                return X, lam, crit, k, hist
+            if (crit["d_lambda"] < eps["d_lambda"] and crit["d_phi"] < eps["d_phi"]
+                    and norm < self.tol * self.ell):
                 raise ConvergenceError(f"{model.source}: {what} stalled with rod lengths "
                                        f"still wrong: a target out of reach ({report()})")
         raise ConvergenceError(f"{model.source}: {what} did not converge in "

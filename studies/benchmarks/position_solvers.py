@@ -13,7 +13,8 @@ n = 100, 250, 1000 (400, 1000, 4000 free DOFs: vgtcore's sparse path). Every seq
 warm-started step after step, by every solver.
 
 **Solvers.** vgtcore's ``solve_direct_sequence`` (safeguarded Newton on φ of eq 40 with the
-Hessian of eq 59) and ``solve_inverse_sequence`` (Newton on the bordered system of eq 74), at
+Hessian of eq 59; up to ``LEAN_LIMIT`` free DOFs, on the 16-DOF problems here, Gauss–Newton with
+the second-order term of the lengths, eq 36: ``_Direct.accelerated``) and ``solve_inverse_sequence`` (Newton on the bordered system of eq 74), at
 their default tolerance and at ``TIGHT``; on the chains also with the dense assembly forced
 (``DENSE_LIMIT`` raised), to show what the sparse path buys. Direct problem against
 ``scipy.optimize.least_squares`` ("lm" and "trf") on the residuals ``r_i = l_i − L_i`` over
@@ -31,8 +32,9 @@ is active on these paths (checked), so the two inverse problems are the same.
 **Measures**, per problem and solver, over the whole sequence: ``n_free`` free DOFs;
 ``nit`` (vgtcore: Newton steps reported; SLSQP: iterations); ``nfev`` / ``njev`` (vgtcore:
 geometry evaluations ``_local_terms`` and gradient + Newton-matrix assemblies
-``_newton_terms``, set-up checks and failed sub-step attempts included, counted in one extra
-untimed run; SciPy: its counts); ``time_s`` (best of ``--repeats`` runs of the whole sequence,
+``_newton_terms`` — on the lean path of models up to ``LEAN_LIMIT`` free DOFs, the rod
+lengths ``_Rods.lengths`` and Jacobians ``_Rods.jacobian`` — set-up checks and failed sub-step
+attempts included, counted in one extra untimed run; SciPy: its counts); ``time_s`` (best of ``--repeats`` runs of the whole sequence,
 fewer when the runs of a row pass ``BUDGET_S``); ``max_rod_error_m`` (max |l_i − L_i| over
 rigid rods and steps), ``max_actuator_error_m`` (direct: over the set actuators),
 ``objective`` (inverse: Σ over steps of φ of eq 38; each solver's ``D`` come from its own
@@ -250,7 +252,11 @@ def run_vgtcore(problem: Problem, tol: float, repeats: int, dense: bool = False)
     with mock.patch.object(position, "DENSE_LIMIT", limit):
         t, seq = best_time(lambda: solve(problem.model, problem.steps, tol=tol), repeats)
         with (mock.patch.object(position, "_local_terms", wraps=position._local_terms) as fev,
-              mock.patch.object(position, "_newton_terms", wraps=position._newton_terms) as jev):
+              mock.patch.object(position, "_newton_terms", wraps=position._newton_terms) as jev,
+              mock.patch.object(position._Rods, "lengths", autospec=True,
+                                side_effect=position._Rods.lengths) as lean_fev,
+              mock.patch.object(position._Rods, "jacobian", autospec=True,
+                                side_effect=position._Rods.jacobian) as lean_jev):
             solve(problem.model, problem.steps, tol=tol)
     if problem.kind == "inverse":
         extra = [(r.active_bounds, r.redundant_rods) for r in seq.steps
@@ -260,7 +266,8 @@ def run_vgtcore(problem: Problem, tol: float, repeats: int, dense: bool = False)
                                f"SLSQP's problem differ from vgtcore's")
     name = f"vgtcore{' dense' if dense else ''} (tol {tol:g})"
     return Run(name, [r.x for r in seq.steps], all(r.converged for r in seq.steps),
-               seq.total_nit, fev.call_count, jev.call_count, t)
+               seq.total_nit, fev.call_count + lean_fev.call_count,
+               jev.call_count + lean_jev.call_count, t)
 
 
 def _least_squares_sequence(problem: Problem, method: str):
