@@ -28,6 +28,18 @@ same line) — so the profile gives
   neighbours) runs from it until no move improves, and the result takes its place in the
   population. A full exchange costs u·(c − u) evaluations per sweep, this one u·k.
 
+*Elimination seeds* (``seeds``, ``screen``): the profile also ranks the candidates for a
+worst-case set — by their best rank in any scenario (:func:`screening_order`). From the first
+``screen`` (default 4u) of them, a randomized backward elimination drops one rod at a time —
+one of the ``ELIMINATION_CHOICES`` whose removal raises the objective least, at random — down
+to u links (monotonicity, eqs 22-27: the pool as a whole is the best any subset of it can
+do, and elimination gives up the least at each step, so it sees the interactions of the
+links that forward selection cannot), then a best-improvement swap descent within the pool
+(u·(P − u) sets a sweep, not u·(c − u)). ``seeds`` such sets, each from the start's own
+generator, replace random members of the initial population; the GA then searches all c
+candidates from there. One elimination costs Σ_{k=u+1}^{P} k evaluations (subsets larger
+than u, counted like placements).
+
 Why these defaults (``DEFAULTS``; measured by ``studies/benchmarks/ga_vgt_seeds.py`` and
 ``large_placement.py``): on vgt4 (93 candidates, u = 4, 36 scenarios) the second-best set
 is 6e-9 worse than the optimum and two swaps away from it (c2_t6 → c2_t7, c3_t4 → c3_t3,
@@ -35,10 +47,23 @@ each a neighbour move), so the plain GA (no neighbour moves, ``stall`` 40) stopp
 9 of 20 seeds; with neighbour moves one start finds the optimum in 19 of 20 seeds (97 of
 seeds 0-99) with a median of 3.8k evaluations (0.13 % of C(93, 4)). In the tuning runs
 (100 seeds, ``bias`` 0) ``neighbours`` 8 found it in 92 seeds, 6 in 90 and 12 in 74, and
-``stall`` 60 rather than 40 gained a few seeds (92 → 96) for ~20 % more evaluations. ``bias`` 2 matters when most candidates hardly correct
-anything: on the 1513-rod mast (u = 8) the median gap to the best value found after 10k
-evaluations is 2.6e-3 with ``bias`` 2, 2.8e-2 with ``bias`` 0 and 1.4e-2 for the plain GA;
-on vgt4 it changes the success rate by less than the seed-to-seed noise.
+``stall`` 60 rather than 40 gained a few seeds (92 → 96) for ~20 % more evaluations.
+``bias`` 2 matters when most candidates hardly correct anything: on the 1513-rod mast
+(u = 8) the median gap to the best value found after 10k evaluations is 2.6e-3 with
+``bias`` 2, 2.8e-2 with ``bias`` 0 and 1.4e-2 for the plain GA (all without seeds); on vgt4
+it changes the success rate by less than the seed-to-seed noise.
+
+Elimination seeds: the mast has many swap-local optima within 0.3 % (legs of the lowest
+bays at different corners; the best two differ by a pair of legs, a two-swap), and without
+seeds no GA seed of 0-9 reached the best set (0.9330286) even after 40-80k evaluations.
+From the 4u = 32 screened candidates one randomized elimination costs 492 evaluations, the
+descent that follows ~400, and 28 of 30 of them end in that set (5 of 30 before the
+descent; from the 32 best by mean profile, without the descent, 3 of 20). In the tuning
+runs, with ``seeds`` 1, 2, 4 the GA held it after generation 0 in 8, 10, 10 of seeds 0-9
+(2.5k, 3.4k, 5.1k evaluations with the profile). The same set is the certified optimum of
+the 32 screened candidates (branch-and-bound restricted to them) and no single swap with
+any of the 1513 improves it. On vgt4 ``seeds`` 4 finds the optimum in 100 of seeds 0-99
+(97 without) for a median of 4.3k rather than 3.8k evaluations.
 
 Checkpoint/resume: everything a run needs is in :class:`GAState` — population, fitness,
 generation, both pygad generator states (numpy ``RandomState`` and Python ``random``), the
@@ -70,7 +95,12 @@ from .search import Problem, SearchResult, make_result, random_integers
 
 DEFAULTS = {"population": 60, "generations": 150, "parents": None, "elitism": 2,
             "tournament": 3, "crossover": "uniform", "mutation": None, "stall": 60,
-            "target": None, "neighbours": 8, "local": 0.5, "bias": 2.0, "descent": True}
+            "target": None, "neighbours": 8, "local": 0.5, "bias": 2.0, "descent": True,
+            "seeds": 4, "screen": None}
+#: pool of the elimination seeds when ``screen`` is not given: this many times u candidates
+SCREEN_FACTOR = 4
+#: an elimination step drops one of this many least harmful rods, at random
+ELIMINATION_CHOICES = 2
 #: share of the biased random draws that are uniform over all candidates
 UNIFORM_SHARE = 0.1
 #: rows of the profile distance matrix computed at a time (memory bound of the neighbour table)
@@ -122,6 +152,38 @@ def draw_weights(profile: np.ndarray, bias: float) -> np.ndarray | None:
     if not total > 0:
         return None
     return (1.0 - UNIFORM_SHARE) * w / total + UNIFORM_SHARE / w.size
+
+
+def screening_order(profile: np.ndarray) -> np.ndarray:
+    """Candidates ordered by their best rank in any scenario (ties: by the mean rank).
+
+    The rank of j in scenario s orders the candidates by ``profile[:, s]``, largest first;
+    scenarios in which every candidate corrects the same (a load no link can touch) carry no
+    information and are left out. The first P candidates of this order are the union of every
+    scenario's best few: the rods a worst-case set has to draw on.
+    """
+    informative = np.ptp(profile, axis=0) > 0
+    if not informative.any():
+        return np.arange(profile.shape[0])
+    p = profile[:, informative]
+    rank = np.argsort(np.argsort(-p, axis=0, kind="stable"), axis=0, kind="stable")
+    return np.lexsort((rank.mean(axis=1), rank.min(axis=1)))
+
+
+def without_each(S: np.ndarray) -> np.ndarray:
+    """(n, n − 1): the set S (n,) with one member removed, row k without S[k]."""
+    n = S.size
+    return np.broadcast_to(S, (n, n))[~np.eye(n, dtype=bool)].reshape(n, n - 1)
+
+
+def swap_neighbourhood(S: np.ndarray, pool: np.ndarray) -> np.ndarray:
+    """Every set of one swap from S (u,): one member out, one rod of ``pool`` not in S in;
+    rows sorted."""
+    out = np.setdiff1d(pool, S)
+    u = S.size
+    X = np.repeat(S[None, :], u * out.size, axis=0)
+    X[np.arange(X.shape[0]), np.repeat(np.arange(u), out.size)] = np.tile(out, u)
+    return np.sort(X, axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -200,9 +262,11 @@ class GeneticSearch:
     (a pygad name: uniform, single_point, two_points, scattered), ``mutation`` (per-gene
     probability, default 1/u), ``stall``, ``target``, ``neighbours`` (k, 0: no neighbour
     moves), ``local`` (share of mutations that are neighbour moves), ``bias`` (exponent of
-    the draw weights, 0: uniform), ``descent`` (neighbour descent of every new best);
+    the draw weights, 0: uniform), ``descent`` (neighbour descent of every new best),
+    ``seeds`` (elimination seeds in the initial population, 0: none), ``screen`` (their
+    pool: the first ``screen`` candidates of :func:`screening_order`, default 4u);
     ``on_batch``: called with every evaluated batch (P, u) of placements (for tests and
-    logging; the single-link profile is not a batch of placements).
+    logging; the single-link profile and the supersets of an elimination are not placements).
     """
 
     def __init__(self, problem: Problem, population=DEFAULTS["population"],
@@ -211,28 +275,36 @@ class GeneticSearch:
                  crossover=DEFAULTS["crossover"], mutation=DEFAULTS["mutation"],
                  stall=DEFAULTS["stall"], target=DEFAULTS["target"],
                  neighbours=DEFAULTS["neighbours"], local=DEFAULTS["local"],
-                 bias=DEFAULTS["bias"], descent=DEFAULTS["descent"], on_batch=None):
+                 bias=DEFAULTS["bias"], descent=DEFAULTS["descent"], seeds=DEFAULTS["seeds"],
+                 screen=DEFAULTS["screen"], on_batch=None):
         self.problem = problem
         settings = _settings(problem, population=population, generations=generations,
                              parents=parents, elitism=elitism, tournament=tournament,
                              crossover=crossover, mutation=mutation, stall=stall, target=target,
-                             neighbours=neighbours, local=local, bias=bias, descent=descent)
+                             neighbours=neighbours, local=local, bias=bias, descent=descent,
+                             seeds=seeds, screen=screen)
         for name, value in settings.items():
             setattr(self, name, value)
         self.on_batch = on_batch
         self.objective = problem.objective()
         moves = self.k > 0 and (self.local > 0 or self.descent)
-        profile = single_link_profile(self.objective) if moves or self.bias > 0 else None
+        needed = moves or self.bias > 0 or self.seeds > 0
+        profile = single_link_profile(self.objective) if needed else None
         self.table = nearest_candidates(profile, self.k) if moves else None
         self.weights = draw_weights(profile, self.bias) if profile is not None else None
+        self.pool = np.sort(screening_order(profile)[: self.screen]) if self.seeds > 0 else None
 
     # -- runs ----------------------------------------------------------------------------
     def start(self, seed) -> GAState:
-        """Generation 0: a random feasible population (evaluated) and fresh generators."""
+        """Generation 0: a random feasible population with ``seeds`` elimination seeds in
+        random rows (evaluated), and fresh generators."""
         seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         rng = np.random.default_rng(seq)
         population = self._random_placements(rng)
         seed32 = int(rng.integers(2**32))
+        if self.seeds > 0:
+            rows = rng.choice(self.population, size=self.seeds, replace=False)
+            population[rows] = [self._elimination_seed(rng) for _ in rows]
         fitness = -self._evaluate(population)
         best = int(np.argmax(fitness))
         population[best], fitness[best] = self._descend(population[best], fitness[best])
@@ -319,6 +391,32 @@ class GeneticSearch:
             S, value = X[k], float(values[k])
         return S, -value
 
+    def _elimination_seed(self, rng) -> np.ndarray:
+        """A randomized backward elimination from ``self.pool`` down to u links, repaired to
+        the quotas, then a swap descent within the pool (see the module docstring)."""
+        S = self.pool
+        while S.size > self.problem.u:
+            X = without_each(S)
+            values = self.objective(X)              # supersets: not placements, no on_batch
+            keep = np.argsort(values, kind="stable")[:ELIMINATION_CHOICES]
+            S = X[keep[rng.integers(keep.size)]]
+        S = self.problem.repair(S[None, :], rng)[0]
+        return self._pool_descent(S)
+
+    def _pool_descent(self, S: np.ndarray) -> np.ndarray:
+        """Best-improvement swap descent from S with the rods of ``self.pool``."""
+        value = float(self._evaluate(S[None, :])[0])
+        while True:
+            X = swap_neighbourhood(S, self.pool)
+            X = X[self.problem.feasible(X)]
+            if X.shape[0] == 0:
+                return S
+            values = self._evaluate(X)
+            k = int(np.argmin(values))
+            if not values[k] < value:
+                return S
+            S, value = X[k], float(values[k])
+
     def _evaluate(self, X: np.ndarray) -> np.ndarray:
         if self.on_batch is not None:
             self.on_batch(X.copy())
@@ -381,9 +479,12 @@ class _Run:
 
 
 def _settings(problem: Problem, population, generations, parents, elitism, tournament,
-              crossover, mutation, stall, target, neighbours, local, bias, descent) -> dict:
+              crossover, mutation, stall, target, neighbours, local, bias, descent, seeds,
+              screen) -> dict:
     """The validated GA options as driver attributes (no evaluation, no profile)."""
     population = _positive(population, "population", 2)
+    u, c = problem.u, problem.n_candidates
+    screen = SCREEN_FACTOR * u if screen is None else _positive(screen, "screen", 1)
     out = dict(population=population, generations=_positive(generations, "generations", 0),
                parents=_positive(population // 2 if parents is None else parents, "parents", 1),
                elitism=_positive(elitism, "elitism", 0),
@@ -393,7 +494,9 @@ def _settings(problem: Problem, population, generations, parents, elitism, tourn
                mutation=_probability(1.0 / problem.u if mutation is None else mutation, "mutation"),
                k=min(_positive(neighbours, "neighbours", 0), problem.n_candidates - 1),
                local=_probability(local, "local"), bias=_number(bias, "bias"),
-               descent=bool(descent), crossover=crossover)
+               descent=bool(descent), crossover=crossover,
+               seeds=min(_positive(seeds, "seeds", 0), population) if c > u else 0,
+               screen=min(max(screen, u + 1), c))
     if crossover not in CROSSOVERS:
         raise PlacementError(f"unknown crossover {crossover!r} (use {', '.join(CROSSOVERS)})")
     if out["parents"] > population or out["elitism"] >= population:
@@ -433,7 +536,8 @@ def run_ga(problem: Problem, seed=None, n_jobs=None, starts: int = 1, polish: bo
            tournament=DEFAULTS["tournament"], crossover=DEFAULTS["crossover"],
            mutation=DEFAULTS["mutation"], stall=DEFAULTS["stall"], target=DEFAULTS["target"],
            neighbours=DEFAULTS["neighbours"], local=DEFAULTS["local"], bias=DEFAULTS["bias"],
-           descent=DEFAULTS["descent"], on_batch=None) -> SearchResult:
+           descent=DEFAULTS["descent"], seeds=DEFAULTS["seeds"], screen=DEFAULTS["screen"],
+           on_batch=None) -> SearchResult:
     """The ``"ga"`` method: ``starts`` independent runs (in parallel), best of them, polished.
 
     ``polish``: exchange descent from the best set (its evaluations are counted).
@@ -446,14 +550,14 @@ def run_ga(problem: Problem, seed=None, n_jobs=None, starts: int = 1, polish: bo
     options = dict(population=population, generations=generations, parents=parents,
                    elitism=elitism, tournament=tournament, crossover=crossover,
                    mutation=mutation, stall=stall, target=target, neighbours=neighbours,
-                   local=local, bias=bias, descent=descent)
+                   local=local, bias=bias, descent=descent, seeds=seeds, screen=screen)
     _settings(problem, **options)             # validate the options before any work
     seq = seed_sequence(seed)
-    seeds = seq.spawn(starts)
+    streams = seq.spawn(starts)
     if on_batch is not None:
-        states = [GeneticSearch(problem, on_batch=on_batch, **options).run(s) for s in seeds]
+        states = [GeneticSearch(problem, on_batch=on_batch, **options).run(s) for s in streams]
     else:
-        states = parallel_map(_ga_start, [(problem, options, s) for s in seeds], n_jobs=n_jobs)
+        states = parallel_map(_ga_start, [(problem, options, s) for s in streams], n_jobs=n_jobs)
     return finish_starts(problem, states, seq, started, polish)
 
 

@@ -166,7 +166,8 @@ class Objective:
 
     def _chunk_beta(self, X: np.ndarray) -> np.ndarray:
         """β (P, M, L) of one chunk; halved while a lazy Φ cannot hold its column blocks."""
-        if self._PhiT is None and X.shape[0] > 1 and not self.scenarios.Phi.fits(X.T):
+        if (self._PhiT is None and X.shape[0] > 1 and X.shape[1] > 1
+                and not self.scenarios.Phi.fits(X.T)):
             half = X.shape[0] // 2
             return np.concatenate([self._chunk_beta(X[:half]), self._chunk_beta(X[half:])])
         return self._beta(X)

@@ -59,7 +59,7 @@ METHOD_OPTIONS: dict[str, dict[str, tuple]] = {
            "stall": ("int", 0), "target": ("float", None), "starts": ("int", 1),
            "polish": ("bool", None), "checkpoint_every": ("int", 1), "seed": ("int", 0),
            "neighbours": ("int", 0), "local": ("float", 0.0), "bias": ("float", 0.0),
-           "descent": ("bool", None)},
+           "descent": ("bool", None), "seeds": ("int", 0), "screen": ("int", 1)},
     "random": {"samples": ("int", 1), "seed": ("int", 0)},
     "exhaustive": {"limit": ("int", 1), "block": ("int", 1)},
     "bnb": {"node_batch": ("int", 1), "tol": ("float", 0.0)},

@@ -10,7 +10,7 @@ from trusses import benchmark_module, warren
 
 from vgtcore import load_model
 from placement.exact import PoolBound, weakest_pool_order
-from placement.ga import GAState, GeneticSearch, evaluation_budget
+from placement.ga import GAState, GeneticSearch, evaluation_budget, screening_order
 from placement.scenarios import PlacementError, build_scenarios
 from placement.search import METHODS, Problem, search
 
@@ -131,6 +131,40 @@ def test_ga_is_reproducible_and_resumes_value_for_value(warren8, tmp_path):
     assert again.objective == search(problem, "ga", seed=7, **opts).objective
     assert list(again.history.columns[:5]) == ["start", "iteration", "best", "mean", "evaluations"]
     assert again.history["best"].is_monotonic_decreasing
+
+
+def test_screening_order_is_the_union_of_every_scenarios_best():
+    rng = np.random.default_rng(4)
+    profile = rng.random((40, 6))
+    order = screening_order(profile)
+    assert sorted(order.tolist()) == list(range(40))
+    for r in (1, 2, 3, 5):
+        union = set(np.argsort(-profile, axis=0)[:r].ravel().tolist())
+        assert set(order[: len(union)].tolist()) == union
+    # a scenario no candidate changes carries no information
+    flat = np.column_stack([profile, np.full(40, 0.3)])
+    assert np.array_equal(screening_order(flat), order)
+
+
+def test_elimination_seeds_are_swap_local_optima_of_their_pool(warren8):
+    problem = Problem(warren8["energy"], 3)
+    driver = GeneticSearch(problem, population=10, seeds=3, screen=12)
+    pool = set(driver.pool.tolist())
+    assert len(pool) == 12
+    obj = problem.objective()
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        S = driver._elimination_seed(rng)
+        assert len(set(S.tolist())) == 3 and set(S.tolist()) <= pool
+        swaps = [sorted((set(S.tolist()) - {i}) | {j}) for i in S for j in pool - set(S.tolist())]
+        assert obj(np.array(swaps)).min() >= obj.value(S)
+    batches = []
+    state = GeneticSearch(problem, population=10, seeds=3, screen=12,
+                          on_batch=batches.append).start(5)
+    assert np.all(np.diff(np.vstack(batches), axis=1) > 0)      # placements only, no supersets
+    assert state.evaluations > 33 + 3 * sum(range(4, 13))           # profile + eliminations
+    with pytest.raises(PlacementError, match="seeds"):
+        GeneticSearch(problem, seeds=-1)
 
 
 def test_ga_stop_criteria(warren8):

@@ -15,7 +15,7 @@ placed from each.
 * ``ga`` with the library defaults (:data:`placement.ga.DEFAULTS`, one start, exchange
   polish), seeds 0..19: found (|value − optimum| ≤ 1e-12 relative), evaluations (the
   single-link profile, generations, neighbour descents and polish), value, seconds;
-* ``ga_plain``: the GA as it was before neighbour moves (``neighbours=0, bias=0,
+* ``ga_plain``: the GA as it was before neighbour moves (``neighbours=0, bias=0, seeds=0,
   stall=40``, otherwise the same), for comparison.
 
 ``peak_mem_mb``, every row: the process's ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` in MiB
@@ -46,7 +46,7 @@ ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "ga_vgt_seeds.csv"
 U = 4
 REL_TOL = 1e-12
-PLAIN = dict(neighbours=0, bias=0.0, stall=40)      # the GA before neighbour moves
+PLAIN = dict(neighbours=0, bias=0.0, stall=40, seeds=0)  # the GA before neighbour moves
 
 
 def exact_rows(problem: Problem) -> tuple[list[dict], float]:
@@ -102,7 +102,7 @@ def main(seeds: int = 20) -> pd.DataFrame:
     for method in ("ga", "ga_plain"):
         part = frame[frame["method"] == method]
         median = float(part["evaluations"].median())
-        label = "GA" if method == "ga" else "plain GA (neighbours=0, bias=0, stall=40)"
+        label = "GA" if method == "ga" else "plain GA (neighbours=0, bias=0, stall=40, seeds=0)"
         print(f"{label} found the optimum in {int(part['found'].sum())}/{len(part)} seeds, "
               f"median evaluations {median:,.0f} ({100 * median / total:.2f} % of "
               f"C({sc.n_candidates},{U})), at most {int(part['evaluations'].max()):,}")

@@ -18,8 +18,9 @@ over 10 configurations × 3 load sets:
 Methods, each seed 0..9: ``ga`` — :func:`placement.ga.run_ga` with its defaults (one start,
 exchange polish), replayed from its public pieces (:class:`~placement.ga.GeneticSearch`, then
 :func:`~placement.baselines.exchange`) so that the polish sweeps appear in the history
-(checked against ``search(problem, "ga")`` for the first seed); ``ga_plain`` — the same
-with ``neighbours=0, bias=0, stall=40`` (the GA before neighbour moves and biased draws);
+(checked against ``search(problem, "ga")`` for the first seed); ``ga_noseeds`` — the same
+with ``seeds=0`` (no elimination seeds: the GA before them); ``ga_plain`` — with
+``neighbours=0, bias=0, stall=40, seeds=0`` (the GA before neighbour moves and biased draws);
 ``random`` — the best of as many random placements as that GA seed evaluated;
 ``greedy+swap`` (deterministic, once).
 
@@ -56,7 +57,8 @@ OUT = ROOT / "results" / "benchmarks" / "large_placement.csv"
 BAYS, CELLS, U = 89, 1, 8
 REL_TOL = 1e-9
 BUDGET = 10_000
-PLAIN = dict(neighbours=0, bias=0.0, stall=40)      # the GA before neighbour moves
+PLAIN = dict(neighbours=0, bias=0.0, stall=40, seeds=0)  # the GA before neighbour moves
+NO_SEEDS = dict(seeds=0)                                  # the GA before elimination seeds
 #: configuration name -> shape changes applied in turn: ("bend", azimuth°, top angle°) or
 #: ("twist", top angle°)
 CONFIGURATIONS = {
@@ -159,11 +161,13 @@ def main(seeds: int = 10) -> pd.DataFrame:
             ref = search(problem, "ga", seed=seed, n_jobs=1)
             if ref.objective != ga["value"] or ref.evaluations != ga["evaluations"]:
                 raise AssertionError("the replayed GA differs from search(problem, 'ga')")
+        unseeded = run_ga(problem, seed, "ga_noseeds", **NO_SEEDS)
         plain = run_ga(problem, seed, "ga_plain", **PLAIN)
         rand = from_result(search(problem, "random", seed=seed, samples=ga["evaluations"]), seed)
-        runs += [ga, plain, rand]
+        runs += [ga, unseeded, plain, rand]
         print(f"seed {seed}: ga {ga['value']:.10f} ({ga['evaluations']:,} evaluations, "
-              f"{ga['seconds']:.1f} s), plain GA {plain['value']:.10f} "
+              f"{ga['seconds']:.1f} s), without seeds {unseeded['value']:.10f} "
+              f"({unseeded['evaluations']:,}), plain GA {plain['value']:.10f} "
               f"({plain['evaluations']:,}), random {rand['value']:.10f}")
     overall = min(r["value"] for r in runs)
     target = overall * (1.0 + REL_TOL)
