@@ -5,8 +5,8 @@ import pytest
 import scipy.sparse as sp
 
 from vgtcore import model_from_dict
-from vgtcore.geometry import (expanded_rod_vectors, geometric_matrix, rod_dofs, rod_vectors,
-                              stiffness_matrix, weighted_gram, weighted_t)
+from vgtcore.geometry import (expanded_rod_vectors, geometric_matrix, rod_dofs, rod_lengths,
+                              rod_vectors, stiffness_matrix, weighted_gram, weighted_t)
 
 
 def random_truss(dim, n=7, b=15, seed=0):
@@ -58,6 +58,9 @@ def test_rod_vectors_and_dofs(dim):
     np.testing.assert_allclose(r, coords[rods[:, 1]] - coords[rods[:, 0]], rtol=0, atol=0)
     np.testing.assert_allclose(l, lengths_by_hand(coords, rods), rtol=1e-15)
     np.testing.assert_allclose(np.linalg.norm(c, axis=1), 1.0, rtol=1e-15)
+    r2, l2 = rod_lengths(coords, rods)
+    np.testing.assert_array_equal(r2, r)
+    np.testing.assert_array_equal(l2, l)
     dofs = rod_dofs(rods, dim)
     expected = [[a * dim + d for d in range(dim)] + [b * dim + d for d in range(dim)]
                 for a, b in rods]

@@ -3,12 +3,13 @@
 import copy
 import json
 import math
+import pickle
 import re
 
 import numpy as np
 import pytest
 
-from vgtcore import ModelError, load_model, model_from_dict, model_to_dict
+from vgtcore import ModelError, load_model, model_from_arrays, model_from_dict, model_to_dict
 
 G = 9.81
 
@@ -496,3 +497,62 @@ def test_with_coords_and_node_dict():
     with pytest.raises(ModelError, match="unknown rod 'zz'"):
         m.rod_indices(["ab", "zz"])
     np.testing.assert_array_equal(m.rods_of_kind("actuator", "spring"), [2, 4])
+
+
+# -- models from arrays ---------------------------------------------------------------------
+
+ARRAYS = {"coords": [[0, 0], [1, 0], [0, 1], [1, 1]],
+          "rod_nodes": [[0, 1], [1, 2], [0, 2], [2, 3], [1, 3]], "E": 1e9, "A": 1e-4}
+
+ARRAY_FAULTS = [
+    P({"coords": [[0], [1]]}, "coordinates must be an (n, 2) or (n, 3) array, got shape (2, 1)",
+      id="shape"),
+    P({"coords": [[0, 0], [np.nan, 0], [0, 1], [1, np.inf]]}, "node #1: coordinates not finite",
+      id="not-finite"),
+    P({"rod_nodes": [[0, 4]]}, "rods: end node indices must lie in 0..n_nodes-1", id="end"),
+    P({"rod_nodes": []}, "rods: end node indices must lie in 0..n_nodes-1", id="no-rods"),
+    P({"coords": [[0, 0], [1, 0], [1, 0], [1, 1]]}, "rod 'r1': zero length", id="zero-length"),
+    P({"E": 0.0}, "rod 'r0': E must be positive", id="scalar-E"),
+    P({"A": [1, 1, 1, np.nan, 1]}, "rod 'r3': A must be positive", id="nan-A"),
+    P({"stiffness": -1.0}, "rod 'r0': stiffness must be positive", id="stiffness"),
+    P({"density": [0, 0, -1, 0, 0]}, "rod 'r2': density must not be negative", id="density"),
+    P({"kind": ["rod", "bar", "rod", "rod", "rod"]},
+      "unknown kind 'bar' (use one of rod, actuator, spring)", id="kind"),
+    P({"node_ids": list("abcc")}, "duplicate node or rod ids", id="duplicate-node"),
+    P({"rod_ids": list("abcd")}, "duplicate node or rod ids", id="too-few-rod-ids"),
+    P({"rod_ids": list("abcde"), "A": [1, 1, 1, 0, 1]}, "rod 'd': A must be positive",
+      id="given-rod-ids"),
+]
+
+
+@pytest.mark.parametrize("change, message", ARRAY_FAULTS)
+def test_model_from_arrays_refuses_faults_with_one_line_message(change, message):
+    with pytest.raises(ModelError) as info:
+        model_from_arrays(**(ARRAYS | change), source="gen")
+    assert str(info.value) == f"gen: {message}"
+
+
+def test_model_from_arrays_ids_and_per_rod_values():
+    F = np.arange(8.0).reshape(4, 2)
+    fixed = [[True, True], [False, True], [False, False], [False, False]]
+    m = model_from_arrays(**(ARRAYS | {"density": [0, 1, 2, 3, 4]}), fixed=fixed,
+                          loads={"L": F})
+    assert (m.n_nodes, m.n_rods, m.n_dofs) == (4, 5, 8)
+    assert m.node_ids == ("n0", "n1", "n2", "n3")
+    assert m.rod_ids == ("r0", "r1", "r2", "r3", "r4")
+    assert m.node_index("n3") == 3 and m.rod_index("r4") == 4
+    with pytest.raises(ModelError, match="unknown rod 'r5'"):
+        m.rod_index("r5")
+    np.testing.assert_array_equal(m.E, np.full(5, 1e9))
+    np.testing.assert_array_equal(m.stiffness, np.ones(5))
+    np.testing.assert_array_equal(m.density, [0, 1, 2, 3, 4])
+    assert np.isnan(m.min_length).all() and np.isnan(m.max_length).all()
+    assert m.kind == ("rod",) * 5 and m.component == (None,) * 5
+    np.testing.assert_array_equal(m.free_dofs, [2, 4, 5, 6, 7])
+    np.testing.assert_allclose(m.lengths, [1, math.sqrt(2), 1, 1, 1], rtol=1e-15)
+    np.testing.assert_array_equal(m.load_vector("L"), F.ravel())
+    for other in (pickle.loads(pickle.dumps(m)), m.with_coords(m.coords * 2)):
+        assert other.rod_ids == m.rod_ids and other.node_ids == m.node_ids
+        assert other.rod_index("r2") == 2
+    given = model_from_arrays(**ARRAYS, node_ids="abcd", rod_ids=["ab", "bc", "ac", "cd", "bd"])
+    assert given.node_ids == tuple("abcd") and given.rod_index("cd") == 3

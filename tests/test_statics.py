@@ -1,17 +1,29 @@
 """Linear statics K δ = F (eq 1) against closed forms, the method of joints, the unit-load
-method, an independent dense solve and energy identities; mechanisms are refused."""
+method, an independent dense solve and energy identities; mechanisms are refused.
+
+Every test runs on both factorizations: the dense Cholesky these small models take by
+themselves (their node order is no narrow band), and the band Cholesky in a computed band
+order (forced with ORDER_LIMIT = 0).
+"""
 
 import re
 
 import numpy as np
 import pytest
-import scipy.sparse.linalg as spla
 
 from vgtcore import SingularStructureError, Statics, model_from_dict
 from vgtcore import statics as statics_module
 from vgtcore.statics import free_modes
 
 E_STEEL = 2.1e11
+
+
+@pytest.fixture(params=["dense", "band"], autouse=True)
+def path(request, monkeypatch):
+    """The factorization under test; ``"band"`` forces the band path on these small models."""
+    if request.param == "band":
+        monkeypatch.setattr(statics_module, "ORDER_LIMIT", 0)
+    return request.param
 
 
 def assert_rel(actual, expected, tol=1e-12):
@@ -74,7 +86,7 @@ def dense_stiffness(model):
 
 # -- two-bar truss --------------------------------------------------------------------------------
 
-def test_two_bar_truss_closed_form():
+def test_two_bar_truss_closed_form(path):
     """Bars from pins (∓a, 0) to a hanging joint (0, -h) under (Q, -P)."""
     a, h, P, Q, EA_A = 1.2, 0.9, 3.0e4, 1.1e4, 2.0e-4
     m = make_model(2, {"A": (-a, 0), "B": (a, 0), "C": (0, -h)},
@@ -84,6 +96,7 @@ def test_two_bar_truss_closed_form():
     sin, cos = h / L, a / L
     EA = E_STEEL * EA_A
     st = Statics(m)
+    assert st.method == path
     delta = st.solve(load(m, {"C": (Q, -P)}))
     dx, dy = Q * L / (2 * EA * cos ** 2), -P * L / (2 * EA * sin ** 2)
     assert_rel(delta, [0, 0, 0, 0, dx, dy])
@@ -91,6 +104,14 @@ def test_two_bar_truss_closed_form():
     assert_rel(st.axial_forces(delta), [N_AC, N_BC])
     # symmetric load: equal tension P / (2 sin θ)
     assert_rel(st.axial_forces(st.solve(load(m, {"C": (0, -P)}))), [P / (2 * sin)] * 2)
+    # a rod between the two pins (listed first, so its nodes come before C) changes nothing
+    tied = make_model(2, {"A": (-a, 0), "B": (a, 0), "C": (0, -h)},
+                      [("AB", "A", "B", None), ("AC", "A", "C", None), ("BC", "B", "C", None)],
+                      {"A": "xy", "B": "xy"}, A=EA_A)
+    st = Statics(tied)
+    delta = st.solve(load(tied, {"C": (Q, -P)}))
+    assert_rel(delta, [0, 0, 0, 0, dx, dy])
+    assert_rel(st.axial_forces(delta), [0, N_AC, N_BC])
 
 
 # -- statically determinate Warren truss ----------------------------------------------------------
@@ -201,10 +222,11 @@ def tetrahedron():
 
 
 @pytest.mark.parametrize("build", [pyramid, tetrahedron])
-def test_3d_against_dense_solve_and_energy(build):
+def test_3d_against_dense_solve_and_energy(build, path):
     m, forces = build()
     F = load(m, forces)
     st = Statics(m)
+    assert st.method == path
     delta = st.solve(F)
     K = dense_stiffness(m)
     assert_rel(st.K.toarray(), K, tol=1e-14)
@@ -230,17 +252,22 @@ def test_3d_against_dense_solve_and_energy(build):
 
 # -- one factorization, many right-hand sides -----------------------------------------------------
 
-def test_one_factorization_for_many_right_hand_sides(monkeypatch):
-    calls = []
-    real = spla.splu
+FACTORIZATIONS = {"dense": "dpotrf", "band": "dpbtrf"}
 
-    def counting_splu(*args, **kwargs):
+
+def test_one_factorization_for_many_right_hand_sides(monkeypatch, path):
+    calls = []
+    lapack = statics_module.lapack
+    real = getattr(lapack, FACTORIZATIONS[path])
+
+    def counting(*args, **kwargs):
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(statics_module.spla, "splu", counting_splu)
+    monkeypatch.setattr(lapack, FACTORIZATIONS[path], counting)
     m = warren(bays=6, seed=2)
     st = Statics(m)
+    assert st.method == path
     rng = np.random.default_rng(8)
     F = rng.normal(0, 1e4, (m.n_dofs, 7))
     block = st.solve(F)
@@ -252,6 +279,21 @@ def test_one_factorization_for_many_right_hand_sides(monkeypatch):
     # residual of eq 1 on the free DOFs
     r = st.K_ff @ block[m.free_dofs] - F[m.free_dofs]
     assert np.abs(r).max() <= 1e-9 * np.abs(F).max()
+
+
+@pytest.mark.parametrize("build", [warren, lambda: tetrahedron()[0], lambda: pyramid()[0]])
+def test_dense_and_band_factorizations_agree(build, monkeypatch):
+    """The same displacements from both paths, with partly supported nodes (rollers) held
+    as unknowns of their own and fully supported ones dropped."""
+    m = build()
+    F = np.random.default_rng(3).normal(0, 1e4, (m.n_dofs, 3))
+    monkeypatch.setattr(statics_module, "ORDER_LIMIT", m.n_dofs)
+    dense = Statics(m)
+    monkeypatch.setattr(statics_module, "ORDER_LIMIT", 0)
+    band = Statics(m)
+    assert (dense.method, band.method) == ("dense", "band")
+    assert_rel(band.solve(F), dense.solve(F), tol=1e-12)
+    assert np.all(band.solve(F)[np.flatnonzero(m.fixed.ravel())] == 0.0)
 
 
 def test_named_load_case():

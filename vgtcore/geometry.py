@@ -15,9 +15,15 @@ import scipy.sparse as sp
 
 def rod_vectors(coords: np.ndarray, rod_nodes: np.ndarray):
     """Return ``r`` (b, dim), lengths ``l`` (b,) and unit vectors ``c`` (b, dim)."""
-    r = coords[rod_nodes[:, 1]] - coords[rod_nodes[:, 0]]
-    l = np.sqrt(np.einsum("ij,ij->i", r, r))
+    r, l = rod_lengths(coords, rod_nodes)
     return r, l, r / l[:, None]
+
+
+def rod_lengths(coords: np.ndarray, rod_nodes: np.ndarray):
+    """Return ``r`` (b, dim) and lengths ``l`` (b,)."""
+    ends = np.take(coords, rod_nodes.T, axis=0)                  # (2, b, dim)
+    r = ends[1] - ends[0]
+    return r, np.sqrt(np.einsum("ij,ij->i", r, r))
 
 
 def rod_dofs(rod_nodes: np.ndarray, dim: int) -> np.ndarray:

@@ -25,7 +25,8 @@ from __future__ import annotations
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,41 @@ class PrecisionPoint:
     weight: float = 1.0
 
 
+class _Numbered:
+    """The ids ``prefix0 … prefix{count-1}`` of a generated model, not yet made."""
+
+    __slots__ = ("prefix", "count")
+
+    def __init__(self, prefix: str, count: int):
+        self.prefix, self.count = prefix, count
+
+    def __getitem__(self, i: int) -> str:
+        return f"{self.prefix}{i}"
+
+    def made(self) -> tuple[str, ...]:
+        return tuple([f"{self.prefix}{i}" for i in range(self.count)])
+
+
+class _Ids:
+    """The id fields of :class:`Model` (a tuple of strings): given a :class:`_Numbered`, the
+    tuple is made on first read, so that generated models that are never asked for their ids
+    (the statics of a generated lattice) do not pay for one string per rod."""
+
+    def __set_name__(self, owner, name: str):
+        self.slot = "_" + name
+
+    def __get__(self, model, owner=None):
+        if model is None:
+            raise AttributeError(self.slot[1:])       # the dataclass field has no default
+        ids = model.__dict__[self.slot]
+        if isinstance(ids, _Numbered):
+            ids = model.__dict__[self.slot] = ids.made()
+        return ids
+
+    def __set__(self, model, ids):
+        model.__dict__[self.slot] = ids
+
+
 @dataclass(frozen=True, eq=False)
 class Model:
     """A pin-jointed truss at one configuration (its node coordinates).
@@ -74,9 +110,9 @@ class Model:
 
     name: str
     dim: int
-    node_ids: tuple[str, ...]
+    node_ids: tuple[str, ...] = _Ids()
     coords: np.ndarray
-    rod_ids: tuple[str, ...]
+    rod_ids: tuple[str, ...] = _Ids()
     rod_nodes: np.ndarray
     E: np.ndarray
     A: np.ndarray
@@ -91,21 +127,25 @@ class Model:
     precision_points: tuple[PrecisionPoint, ...] = ()
     source: str = "<model>"
     description: str = ""
-    _node_index: dict = field(init=False, repr=False)
-    _rod_index: dict = field(init=False, repr=False)
 
-    def __post_init__(self):
-        object.__setattr__(self, "_node_index", {n: i for i, n in enumerate(self.node_ids)})
-        object.__setattr__(self, "_rod_index", {r: i for i, r in enumerate(self.rod_ids)})
+    @cached_property
+    def _node_index(self) -> dict:
+        """Node id -> index, built on the first look-up."""
+        return dict(zip(self.node_ids, range(len(self.node_ids))))
+
+    @cached_property
+    def _rod_index(self) -> dict:
+        """Rod id -> index, built on the first look-up."""
+        return dict(zip(self.rod_ids, range(len(self.rod_ids))))
 
     # -- sizes -------------------------------------------------------------------------
     @property
     def n_nodes(self) -> int:
-        return len(self.node_ids)
+        return len(self.coords)
 
     @property
     def n_rods(self) -> int:
-        return len(self.rod_ids)
+        return len(self.rod_nodes)
 
     @property
     def n_dofs(self) -> int:
@@ -154,7 +194,8 @@ class Model:
     @property
     def lengths(self) -> np.ndarray:
         """Current rod lengths ``l_i`` at this configuration."""
-        r = self.coords[self.rod_nodes[:, 1]] - self.coords[self.rod_nodes[:, 0]]
+        ends = np.take(self.coords, self.rod_nodes.T, axis=0)    # (2, b, dim)
+        r = ends[1] - ends[0]
         return np.sqrt(np.einsum("ij,ij->i", r, r))
 
     @property
@@ -165,7 +206,7 @@ class Model:
     @property
     def free_dofs(self) -> np.ndarray:
         """Indices of the unsupported DOFs, ascending."""
-        return np.flatnonzero(~self.fixed.ravel())
+        return (~self.fixed.ravel()).nonzero()[0]
 
     def dof(self, node: int, direction: int) -> int:
         return node * self.dim + direction
@@ -496,40 +537,45 @@ def model_from_arrays(coords, rod_nodes, E, A, *, fixed=None, loads=None, kind=N
 
     ``coords`` (n, dim); ``rod_nodes`` (b, 2) node indices; ``E``, ``A``, ``stiffness``,
     ``density`` scalars or (b,); ``fixed`` (n, dim) bool; ``loads`` ``{name: forces (n, dim)}``;
-    ``kind``/``component`` sequences of length b. Validation is vectorized over all rods.
+    ``kind``/``component`` sequences of length b. Validation is vectorized over all rods and
+    skips what holds by construction: generated ids (made only when first read) and kinds; a
+    scalar property is checked once.
     """
     source = source or name
     v = _Validator(source)
     coords = np.array(coords, dtype=float)
     if coords.ndim != 2 or coords.shape[1] not in (2, 3):
         v.fail(f"coordinates must be an (n, 2) or (n, 3) array, got shape {coords.shape}")
-    if not np.all(np.isfinite(coords)):
+    if not np.isfinite(coords).all():
         v.fail(f"node #{int(np.flatnonzero(~np.isfinite(coords).all(1))[0])}: coordinates not finite")
     n, dim = coords.shape
     rod_nodes = np.array(rod_nodes, dtype=np.intp).reshape(-1, 2)
     b = len(rod_nodes)
     if b == 0 or rod_nodes.min() < 0 or rod_nodes.max() >= n:
         v.fail("rods: end node indices must lie in 0..n_nodes-1")
-    node_ids = tuple(node_ids) if node_ids is not None else tuple(f"n{i}" for i in range(n))
-    rod_ids = tuple(rod_ids) if rod_ids is not None else tuple(f"r{i}" for i in range(b))
-    if len(set(rod_ids)) != b or len(set(node_ids)) != n:
+    node_ids = _given_ids(node_ids, "n", n)
+    rod_ids = _given_ids(rod_ids, "r", b)
+    if rod_ids is None or node_ids is None:
         v.fail("duplicate node or rod ids")
-    lengths = np.linalg.norm(coords[rod_nodes[:, 1]] - coords[rod_nodes[:, 0]], axis=1)
-    scale = max(float(np.ptp(coords, axis=0).max()), 1.0)
-    if np.any(lengths <= 1e-12 * scale):
-        v.fail(f"rod {rod_ids[int(np.argmax(lengths <= 1e-12 * scale))]!r}: zero length")
-    per_rod = {}
-    for key, value in (("E", E), ("A", A), ("stiffness", stiffness), ("density", density)):
-        arr = np.broadcast_to(np.asarray(value, dtype=float), (b,)).copy()
-        bad = ~(arr >= 0) if key == "density" else ~(arr > 0)
-        if bad.any():
-            rule = "must not be negative" if key == "density" else "must be positive"
-            v.fail(f"rod {rod_ids[int(np.argmax(bad))]!r}: {key} {rule}")
-        per_rod[key] = arr
-    kind = tuple(kind) if kind is not None else ("rod",) * b
-    bad = [k for k in kind if k not in ROD_KINDS]
-    if bad:
-        v.fail(f"unknown kind {bad[0]!r} (use one of {', '.join(ROD_KINDS)})")
+    ends = np.take(coords, rod_nodes.T, axis=0)                  # (2, b, dim)
+    r = ends[1] - ends[0]
+    lengths = np.sqrt(np.einsum("ij,ij->i", r, r))
+    # zero length: at most 1e-12 of the largest extent along an axis (and of 1 m), which the
+    # overall spread of the coordinates bounds from above
+    if not lengths.min() > 1e-12 * max(float(coords.max() - coords.min()), 1.0):
+        short = lengths <= 1e-12 * max(float((coords.max(axis=0) - coords.min(axis=0)).max()), 1.0)
+        if short.any():
+            v.fail(f"rod {rod_ids[int(np.argmax(short))]!r}: zero length")
+    per_rod = {key: _per_rod(v, key, value, b, rod_ids)
+               for key, value in (("E", E), ("A", A), ("stiffness", stiffness),
+                                  ("density", density))}
+    if kind is None:
+        kind = ("rod",) * b
+    else:
+        kind = tuple(kind)
+        bad = [k for k in kind if k not in ROD_KINDS]
+        if bad:
+            v.fail(f"unknown kind {bad[0]!r} (use one of {', '.join(ROD_KINDS)})")
     component = tuple(component) if component is not None else (None,) * b
     fixed = np.zeros((n, dim), dtype=bool) if fixed is None else np.array(fixed, dtype=bool)
     cases = tuple(LoadCase(lname, np.array(F, dtype=float).reshape(n, dim))
@@ -540,3 +586,32 @@ def model_from_arrays(coords, rod_nodes, E, A, *, fixed=None, loads=None, kind=N
                  stiffness=per_rod["stiffness"], component=component,
                  density=per_rod["density"], min_length=nan, max_length=nan.copy(),
                  fixed=fixed, loads=cases, source=source)
+
+
+def _given_ids(ids, prefix: str, count: int):
+    """The given ids as a tuple, or ``None`` when they are not ``count`` distinct ids; when not
+    given, ``prefix0, prefix1, ...`` (made on first read)."""
+    if ids is None:
+        return _Numbered(prefix, count)
+    ids = tuple(ids)
+    return ids if len(set(ids)) == count else None
+
+
+def _per_rod(v: _Validator, key: str, value, b: int, rod_ids) -> np.ndarray:
+    """A per-rod property (a scalar or b values) as a new (b,) array, checked positive (density:
+    not negative); a scalar is checked once."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        x = float(arr)
+        bad = not (x >= 0 if key == "density" else x > 0)
+        arr = np.empty(b)
+        arr.fill(x)
+        first = 0
+    else:
+        arr = np.broadcast_to(arr, (b,)).copy()
+        wrong = ~(arr >= 0) if key == "density" else ~(arr > 0)
+        bad, first = wrong.any(), int(np.argmax(wrong))
+    if bad:
+        rule = "must not be negative" if key == "density" else "must be positive"
+        v.fail(f"rod {rod_ids[first]!r}: {key} {rule}")
+    return arr

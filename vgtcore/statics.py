@@ -1,16 +1,20 @@
 """Linear statics of a truss at one configuration m: ``K_m δ_m = F_m`` (eq 1).
 
-:class:`Statics` assembles the stiffness matrix of the free DOFs once, straight from the rods
-(supported DOFs are dropped while assembling), factorizes it once and reuses the factor for
-every right-hand side. Every rod kind is an elastic bar here (actuators are locked). A
-structure that is a mechanism under its supports is refused with the number of free modes and
+:class:`Statics` assembles the lower triangle of the stiffness matrix of the unknowns once,
+straight from the rods into LAPACK's storage, factorizes it by Cholesky once and reuses the
+factor for every right-hand side. Every rod kind is an elastic bar here (actuators are locked).
+A structure that is a mechanism under its supports is refused with the number of free modes and
 the nodes they move.
 
-The SPD matrix ``K_ff`` is factorized by SuperLU (``scipy.sparse.linalg.splu``, symmetric mode,
-minimum-degree ordering) up to :data:`SUPERLU_LIMIT` free DOFs, and above by a band Cholesky
-(LAPACK ``pbtrf``) in the narrower of two band orders of the nodes: reverse Cuthill–McKee, and
-a sweep along the structure's longest extent (level by level in a mast). Each node's DOFs stay
-together and only the lower band is assembled, straight into LAPACK's band storage.
+The unknowns are the DOFs of the nodes that have a free DOF, node by node (nodes supported in
+every direction drop out). A supported direction of such a node stays an unknown, with a unit
+diagonal and no coupling, so that it solves to zero and every node holds ``dim`` consecutive
+unknowns: each rod's entries then lie at fixed offsets from its two nodes' positions. Up to
+:data:`ORDER_LIMIT` unknowns the nodes keep their own order (no ordering to compute) and
+the matrix is dense (LAPACK ``potrf``, far cheaper than a sparse factorization's set-up at that
+size), or a band (``pbtrf``) when that order already makes one narrower than half the matrix
+(a generated mast numbered level by level); above, it is a band in the narrower of two band
+orders of the nodes: reverse Cuthill–McKee, and a sweep along the structure's longest extent.
 Many right-hand sides at once are solved block by block with level-3 BLAS.
 
 Every pivot is checked against its own DOF's diagonal entry (:data:`SINGULAR_PIVOT`).
@@ -23,20 +27,19 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from numpy.lib.stride_tricks import as_strided
 from scipy.linalg import lapack
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from .errors import SingularStructureError
-from .geometry import expanded_rod_vectors, gram_triplets, rod_vectors, stiffness_matrix
+from .geometry import expanded_rod_vectors, gram_triplets, rod_lengths, stiffness_matrix
 
 #: a pivot below this fraction of its own DOF's diagonal entry of K means a mechanism
 SINGULAR_PIVOT = 1e-10
 #: largest number of free DOFs whose free modes are found by a dense eigen-analysis
 DENSE_MODE_LIMIT = 4000
-#: largest number of free DOFs factorized by SuperLU
-SUPERLU_LIMIT = 200
+#: largest number of unknowns kept in their nodes' own order (dense or band); above, a band order
+ORDER_LIMIT = 200
 #: right-hand sides from which the band factor is applied block by block (level-3 BLAS)
 BLOCKED_RHS = 32
 #: smallest column block of the band factor in those solves
@@ -47,32 +50,32 @@ class Statics:
     """The factorized stiffness matrix of ``model`` with its supports eliminated.
 
     Attributes: ``free`` (free DOF indices), ``k`` (EA/L per rod), ``method`` (the
-    factorization used: ``"superlu"`` or ``"band"``) and, built on first use,
+    factorization used: ``"dense"`` or ``"band"``) and, built on first use,
     ``K`` (full N×N, sparse), ``K_ff`` (free×free, sparse CSC), ``H`` (N×b expanded rod vectors).
     """
 
     def __init__(self, model):
         self.model = model
-        self.k = model.axial_stiffness
         self.free = model.free_dofs
         if self.free.size == 0:
             raise SingularStructureError(f"{model.source}: every DOF is supported; nothing to solve")
+        r, length = rod_lengths(model.coords, model.rod_nodes)
+        self.k = model.E * model.A / length
         try:
-            self._factor = self._factorize()
+            self._factor = self._factorize((r * (np.sqrt(self.k) / length)[:, None]).T)
         except _NotPositiveDefinite:
             _raise_mechanism(self.K_ff, model, self.free)
 
-    def _factorize(self):
-        """SuperLU when K_ff is small, else a band Cholesky in the order of :func:`_band_order`."""
-        model, free = self.model, self.free
-        if free.size <= SUPERLU_LIMIT:
-            self.method = "superlu"
-            return _superlu(self.K_ff)
-        self.method = "band"
-        nodes, rods = _coupled_nodes(model)
-        order, rank = _dof_order(model, free, nodes[_band_order(model.coords[nodes], rods)])
-        return _BandCholesky(_lower_triplets(model, self.k, _free_index(model, free, order), rank),
-                             order)
+    def _factorize(self, g: np.ndarray):
+        """Cholesky of the unknowns, the nodes in their own order up to :data:`ORDER_LIMIT`
+        unknowns, else in the order of :func:`_band_order`. ``g`` (dim, b) holds ``√k_i c_i``,
+        so that ``g gᵀ = k c cᵀ``."""
+        model = self.model
+        nodes = (~model.fixed.all(axis=1)).nonzero()[0]
+        natural = model.dim * nodes.size <= ORDER_LIMIT
+        factor = _Cholesky(model, g, nodes if natural else _band_order(model, nodes), natural)
+        self.method = "band" if factor.band else "dense"
+        return factor
 
     @cached_property
     def K(self) -> sp.csr_matrix:
@@ -137,53 +140,69 @@ def _check_pivots(pivots: np.ndarray, diag: np.ndarray):
     """Each pivot (the Schur complement of its DOF, 0 < pivot <= K_kk for an SPD matrix) is
     compared with that DOF's own diagonal entry, so the test does not change when rods of very
     different stiffness meet (it is invariant under diagonal scaling, like :func:`free_modes`).
+    The factorization has succeeded, so the pivots, and with them the diagonal, are positive.
     """
-    if not (np.all(diag > 0) and np.all(pivots >= SINGULAR_PIVOT * diag)):
+    if not (pivots >= SINGULAR_PIVOT * diag).all():
         raise _NotPositiveDefinite
 
 
-def _superlu(K_ff: sp.csc_matrix):
-    """Sparse LU of the SPD matrix K_ff without pivoting, refusing a singular one."""
-    diag = K_ff.diagonal()
-    _check_pivots(diag, diag)
-    try:
-        lu = spla.splu(K_ff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-    except RuntimeError:
-        raise _NotPositiveDefinite from None
-    _check_pivots(np.abs(lu.U.diagonal())[lu.perm_c], diag)   # pivots in K_ff's order
-    return lu
+class _Cholesky:
+    """``K = L Lᵀ`` over the unknowns of ``nodes`` (DOF d of the p-th node is unknown
+    ``dim·p + d``): in LAPACK's lower band storage (``pbtrf``, ``stride`` = the bandwidth) —
+    always when ``nodes`` are not in their ``natural`` order, else when the band is narrower
+    than half the matrix — or dense (``potrf``, ``stride`` = the number of unknowns). Both
+    store entry (row, col) of the lower triangle at ``col·stride + row`` of a column-major
+    array, so one assembly serves both.
+    """
 
-
-class _BandCholesky:
-    """``K_ff = L Lᵀ`` in LAPACK's lower band storage (``pbtrf``), the unknowns in their own
-    order ``order`` (the free position of each)."""
-
-    def __init__(self, triplets, order: np.ndarray):
-        rows, cols, vals = triplets
-        offset = rows - cols
-        n, width = order.size, int(offset.max(initial=0))
-        band = np.bincount(cols * (width + 1) + offset, weights=vals,
-                           minlength=n * (width + 1)).reshape(n, width + 1).T   # band[r-c, c]
-        diag = band[0].copy()
-        self.L, info = lapack.dpbtrf(band, lower=1, overwrite_ab=1)          # in place
+    def __init__(self, model, g: np.ndarray, nodes: np.ndarray, natural: bool):
+        dim, count = model.dim, nodes.size
+        self.size = dim * count
+        rank = np.full(model.n_nodes, count, dtype=np.intp)       # unranked: past the last
+        rank[nodes] = np.arange(count)
+        ra, rb = np.take(rank, model.rod_nodes.T)
+        q, p = np.minimum(ra, rb), np.maximum(ra, rb)             # each rod's earlier, later
+        node_width = int(((p - q) * (p < count)).max(initial=0))  # rods to unranked left out
+        width = dim * (node_width + 1) - 1                        # the bandwidth in unknowns
+        self.band = band = not natural or 2 * (width + 1) < self.size
+        stride = width if band else self.size
+        held = model.fixed[nodes].ravel().nonzero()[0]            # supported unknowns
+        column = stride + 1 if band else stride
+        end = self.size * column
+        flat, vals = _lower_entries(model, g, q, p, (ra > rb) if held.size else None, count,
+                                    stride)
+        A = np.bincount(flat, vals, minlength=(self.size + dim - 1) * (stride + 1) + 1)
+        A[held * (stride + 1)] = 1.0
+        diag = A[:end:stride + 1].copy()
+        A = A[:end].reshape(self.size, column).T                   # column-major, no copy
+        if band:
+            self.L, info = lapack.dpbtrf(A, lower=1, overwrite_ab=1)
+        else:
+            self.L, info = lapack.dpotrf(A, lower=1, overwrite_a=1, clean=0)
         if info != 0:
             raise _NotPositiveDefinite
-        _check_pivots(self.L[0] ** 2, diag)
-        self.order = order
+        _check_pivots((self.L[0] if band else np.diagonal(self.L)) ** 2, diag)
+        self.position = None            # nothing held, own order: the free DOFs are the unknowns
+        if held.size or not natural:
+            free = model.free_dofs
+            self.position = dim * rank[free // dim] + free % dim   # unknown of each free DOF
 
     def solve(self, B: np.ndarray) -> np.ndarray:
-        """``K_ff⁻¹ B`` for B (n,) or (n, k), in the caller's order."""
-        X = self._solve(B[self.order].reshape(B.shape[0], -1))
-        out = np.empty_like(X)
-        out[self.order] = X
-        return out.reshape(B.shape)
+        """``K_ff⁻¹ B`` for B (n_free,) or (n_free, k) on the free DOFs."""
+        if self.position is None:
+            return self._solve(B.reshape(B.shape[0], -1)).reshape(B.shape)
+        Y = np.zeros((self.size,) + B.shape[1:])
+        Y[self.position] = B
+        return self._solve(Y.reshape(self.size, -1))[self.position].reshape(B.shape)
 
     def _solve(self, X: np.ndarray) -> np.ndarray:
-        """``pbtrs`` (one column at a time) for a few right-hand sides, else block by block
-        with level-3 BLAS."""
+        """``potrs``/``pbtrs`` for a few right-hand sides, else (band) block by block with
+        level-3 BLAS."""
+        if not self.band:
+            return lapack.dpotrs(self.L, X, lower=1)[0]
         if X.shape[1] < BLOCKED_RHS:
             return lapack.dpbtrs(self.L, X, lower=1)[0]
+        X = X.copy()
         for s, e, L11, L21 in self._panels:
             X[s:e] = lapack.dtrtrs(L11, X[s:e], lower=1)[0]
             X[e:e + L21.shape[0]] -= L21 @ X[s:e]
@@ -194,8 +213,9 @@ class _BandCholesky:
 
     @cached_property
     def _panels(self) -> list:
-        """The factor cut into column blocks ``s:e`` of at least the bandwidth: (s, e, L11, L21)
-        with L11 the lower-triangular diagonal block and L21 the band rows ``e:e+width`` below."""
+        """The band factor cut into column blocks ``s:e`` of at least the bandwidth:
+        (s, e, L11, L21) with L11 the lower-triangular diagonal block and L21 the band rows
+        ``e:e+width`` below."""
         width, n = self.L.shape[0] - 1, self.L.shape[1]
         size = max(width, PANEL_MIN)
         panels = []
@@ -209,72 +229,93 @@ class _BandCholesky:
         return panels
 
 
-def _dof_order(model, free: np.ndarray, node_order: np.ndarray):
-    """The free positions with the nodes in ``node_order`` (each node's free DOFs together, in
-    direction order) and each node's rank in that order (-1 for nodes not in it)."""
-    dofs = (node_order[:, None] * model.dim + np.arange(model.dim)).ravel()
-    order = _free_index(model, free)[dofs]
-    rank = np.full(model.n_nodes, -1, dtype=np.intp)
-    rank[node_order] = np.arange(node_order.size)
-    return order[order >= 0], rank
+def _entry_pattern(dim: int):
+    """The lower-triangle entries of K that one rod adds, per node block (the lower triangles
+    of the two diagonal blocks, then the later node's rows × the earlier's columns): the rows
+    (I, J) of ``[g_e; g_l; -g_e]`` whose products are the values (``g = √k c`` at the rod's
+    earlier and later node), the entries' row and column offsets in their block, and the number
+    of entries per block."""
+    i, j = np.tril_indices(dim)
+    ia, ja = np.divmod(np.arange(dim * dim), dim)
+    I = np.concatenate([i, dim + i, dim + ia])
+    J = np.concatenate([j, dim + j, 2 * dim + ja])
+    return I, J, np.concatenate([i, i, ia]), np.concatenate([j, j, ja]), [i.size, i.size, dim * dim]
 
 
-def _free_index(model, free: np.ndarray, order=None) -> np.ndarray:
-    """Row of each global DOF in the assembled K_ff (-1 at supported DOFs); ``order``
-    (optional) lists the free positions in the order of the rows."""
+_PATTERNS = {dim: _entry_pattern(dim) for dim in (2, 3)}
+
+
+def _lower_entries(model, g: np.ndarray, q: np.ndarray, p: np.ndarray, swapped, count: int,
+                   stride: int):
+    """Storage positions ``col·stride + row`` and values of the lower triangle of
+    ``K = Σ k_i h_i h_iᵀ`` (eq 1) over the unknowns of the ``count`` ranked nodes: per rod, the
+    lower triangles of its two diagonal node blocks ``k c cᵀ`` and the block ``-k c cᵀ`` in the
+    rows of its later node. ``g`` (dim, b) holds ``√k_i c_i``, ``q`` ≤ ``p`` the ranks of each
+    rod's earlier and later node. An unranked node (rank ``count``, supported in every
+    direction) is always a rod's later node: its block lies past the last unknown and the
+    coupling block is zero. ``swapped`` (the rods whose later node is their first), given when
+    some ranked node is supported in some direction: the entries of those directions are zero.
+    Arrays are laid out entry by rod, so that every gather copies whole rows."""
+    dim = model.dim
+    I, J, row, col, counts = _PATTERNS[dim]
+    base = np.empty((3, q.size), dtype=np.intp)                   # each block's first entry
+    np.multiply(q, dim * (stride + 1), out=base[0])
+    np.multiply(p, dim * (stride + 1), out=base[1])
+    np.multiply(q, dim * stride, out=base[2])
+    base[2] += dim * p
+    if swapped is not None:
+        ends = np.where(swapped, model.rod_nodes[:, ::-1].T, model.rod_nodes.T)
+        free = ~model.fixed.T
+        ge, gl = g * free[:, ends[0]], g * free[:, ends[1]]
+    else:
+        ge, gl = g, g * (p < count)
+    cols = np.concatenate([ge, gl, -ge])
+    flat = np.repeat(base, counts, axis=0)
+    flat += (col * stride + row)[:, None]
+    vals = cols[I]
+    vals *= cols[J]
+    return flat.ravel(), vals.ravel()
+
+
+def _free_index(model, free: np.ndarray) -> np.ndarray:
+    """Row of each global DOF in the assembled K_ff (-1 at supported DOFs)."""
     index = np.full(model.n_dofs, -1, dtype=np.intp)
-    index[free if order is None else free[order]] = np.arange(free.size)
+    index[free] = np.arange(free.size)
     return index
 
 
-def _lower_triplets(model, k: np.ndarray, index: np.ndarray, rank: np.ndarray):
-    """COO triplets of the lower triangle of ``K_ff = Σ k_i h_i h_iᵀ`` (eq 1) with the DOFs
-    renumbered by ``index``, in an order that keeps each node's DOFs together, nodes ranked
-    by ``rank``: per rod, the lower triangles of its two diagonal node blocks ``k c cᵀ`` and the
-    off-diagonal block ``-k c cᵀ`` in the rows of its later node. Supported DOFs are dropped."""
-    dim = model.dim
-    _, _, c = rod_vectors(model.coords, model.rod_nodes)
-    kcc = (k[:, None, None] * c[:, :, None]) * c[:, None, :]          # (b, dim, dim)
-    a, b = model.rod_nodes.T
-    later = rank[a] > rank[b]
-    hi = index[np.where(later, a, b)[:, None] * dim + np.arange(dim)]
-    lo = index[np.where(later, b, a)[:, None] * dim + np.arange(dim)]
-    i, j = np.tril_indices(dim)
-    rows = np.hstack([hi[:, i], lo[:, i], np.repeat(hi, dim, axis=1)]).ravel()
-    cols = np.hstack([hi[:, j], lo[:, j], np.tile(lo, dim)]).ravel()
-    vals = np.hstack([kcc[:, i, j], kcc[:, i, j], -kcc.reshape(-1, dim * dim)]).ravel()
-    keep = (rows >= 0) & (cols >= 0)
-    return rows[keep], cols[keep], vals[keep]
-
-
-def _coupled_nodes(model):
-    """The nodes with a free DOF and the rods between two of them, in their numbering (rods
-    to fully supported nodes do not couple unknowns)."""
-    nodes = np.flatnonzero(~model.fixed.all(axis=1))
+def _band_order(model, nodes: np.ndarray) -> np.ndarray:
+    """A band order of ``nodes``: the narrower of reverse Cuthill–McKee on the graph of the
+    rods between them and a sweep along the longest extent (nodes sorted by that coordinate,
+    then by the others), which suits long structures."""
+    n = nodes.size
     renumber = np.full(model.n_nodes, -1, dtype=np.intp)
-    renumber[nodes] = np.arange(nodes.size)
-    rods = renumber[model.rod_nodes]
-    return nodes, rods[(rods >= 0).all(axis=1)]
+    renumber[nodes] = np.arange(n)
+    a, b = np.take(renumber, model.rod_nodes.T)
+    coupling = (a >= 0) & (b >= 0)                 # rods to fully held nodes couple nothing
+    a, b = a[coupling], b[coupling]
+    coords = model.coords[nodes]
+    axis = int(np.argmax(coords.max(axis=0) - coords.min(axis=0)))
+    keys = [coords[:, d] for d in range(coords.shape[1]) if d != axis] + [coords[:, axis]]
+    orders = [reverse_cuthill_mckee(_adjacency(a, b, n), symmetric_mode=True), np.lexsort(keys)]
+    return nodes[min(orders, key=lambda order: _node_bandwidth(order, a, b))]
 
 
-def _band_order(coords: np.ndarray, rods: np.ndarray) -> np.ndarray:
-    """A band order of the nodes: the narrower of reverse Cuthill–McKee on the rod graph and a
-    sweep along the longest extent (nodes sorted by that coordinate, then by the others), which
-    suits long structures."""
-    n = len(coords)
-    graph = sp.csr_matrix((np.ones(2 * len(rods)), (rods.ravel(), rods[:, ::-1].ravel())),
-                          shape=(n, n))
-    axis = int(np.argmax(np.ptp(coords, axis=0)))
-    keys = coords[:, [d for d in range(coords.shape[1]) if d != axis] + [axis]].T
-    orders = [reverse_cuthill_mckee(graph, symmetric_mode=True), np.lexsort(keys)]
-    return min(orders, key=lambda order: _node_bandwidth(order, rods))
+def _adjacency(a: np.ndarray, b: np.ndarray, n: int) -> sp.csr_matrix:
+    """The (n, n) adjacency pattern of the graph of rods ``a``–``b`` in CSR form, each row's
+    neighbours in rod order."""
+    tail, head = np.concatenate([a, b]), np.concatenate([b, a])
+    indptr = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(np.bincount(tail, minlength=n), out=indptr[1:])
+    indices = head[np.argsort(tail, kind="stable")].astype(np.int32)
+    return sp.csr_matrix((np.ones(tail.size), indices, indptr), shape=(n, n))
 
 
-def _node_bandwidth(order: np.ndarray, rods: np.ndarray) -> int:
-    """Largest rank difference of the two ends of a rod, nodes ranked by ``order``."""
+def _node_bandwidth(order: np.ndarray, a: np.ndarray, b: np.ndarray) -> int:
+    """Largest rank difference of the two ends of a rod ``a``–``b``, nodes ranked by ``order``."""
     rank = np.empty(order.size, dtype=np.intp)
     rank[order] = np.arange(order.size)
-    return int(np.abs(rank[rods[:, 0]] - rank[rods[:, 1]]).max(initial=0))
+    return int(np.abs(rank[a] - rank[b]).max(initial=0))
 
 
 def free_modes(K_ff: sp.spmatrix, tol: float = SINGULAR_PIVOT) -> np.ndarray:
