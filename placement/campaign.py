@@ -52,7 +52,7 @@ from .ga import GAState, GeneticSearch, finish_starts, seed_sequence
 from .objective import Objective
 from .outputs import input_hashes, prepare_output, write_csv, write_json
 from .lazy import LazyPhi
-from .scenarios import ScenarioSet, build_scenarios, cache_budget, choose_storage
+from .scenarios import ScenarioSet, build_scenarios, choose_storage
 from .search import Problem, SearchResult, make_result, search
 from .study import Study, load_study, read_coordinates
 
@@ -243,8 +243,7 @@ def _precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar) 
     rods = np.asarray(study.candidates, dtype=np.intp)
     Phi = np.concatenate([p["Phi"] for p in parts])
     if storage == "lazy":
-        Phi = LazyPhi([model.with_coords(x) for x in configs.coords], rods, study.objective, Phi,
-                      cache_budget())
+        Phi = LazyPhi([model.with_coords(x) for x in configs.coords], rods, study.objective, Phi)
     return ScenarioSet(objective=study.objective, Phi=Phi,
                        g=np.concatenate([p["g"] for p in parts]),
                        twoV=np.concatenate([p["twoV"] for p in parts]),

@@ -397,7 +397,7 @@ class GeneticSearch:
         S = self.pool
         while S.size > self.problem.u:
             X = without_each(S)
-            values = self.objective(X)              # supersets: not placements, no on_batch
+            values = self.objective.drop_one(S)     # supersets: not placements, no on_batch
             keep = np.argsort(values, kind="stable")[:ELIMINATION_CHOICES]
             S = X[keep[rng.integers(keep.size)]]
         S = self.problem.repair(S[None, :], rng)[0]

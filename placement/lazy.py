@@ -8,7 +8,9 @@ rods. :class:`LazyPhi` stores instead, per configuration, what a column needs
 eqs 22-27; W for the precision points, eqs 28-30; the component blocks, eqs 2-17) and the
 diagonal Φ_jj, and computes ``Φ[:, J]`` of every configuration for a block of
 :data:`BLOCK` consecutive candidates when a placement first needs one of them. Blocks are
-kept in a cache of fixed size (``cache_bytes``), the least recently used evicted first.
+kept in a cache of fixed size, the least recently used evicted first: ``cache_bytes``, or a
+quarter of the memory free when the process first holds the set (each parallel worker sizes
+its own, after the others have taken theirs).
 
 Same answer everywhere: a block is always computed whole, by the same code from the same
 configuration, so its bits do not depend on which placements asked for it, on what was
@@ -18,6 +20,8 @@ configuration models; factors and cache are not pickled). The u×u blocks are sy
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -29,6 +33,8 @@ from vgtcore.statics import Statics
 BLOCK = 16
 #: fewest blocks the cache holds, whatever its byte budget
 MIN_SLOTS = 64
+#: cache bytes when the free memory cannot be told
+UNKNOWN_MEMORY_CACHE = 256 * 2**20
 
 
 class LazyPhi:
@@ -37,24 +43,29 @@ class LazyPhi:
     ``models``: the M configuration :class:`~vgtcore.model.Model` s; ``rods``: the c
     candidate rod indices; ``objective``: ``"energy"``, ``"points"`` or ``"component"``;
     ``diagonal`` (M, c): Φ_jj (from :func:`diagonal_blocks`, the same block computation);
-    ``cache_bytes``: memory of the block cache (at least :data:`MIN_SLOTS` blocks).
+    ``cache_bytes``: memory of the block cache (default: a quarter of the free memory, in
+    each process; at least :data:`MIN_SLOTS` blocks, never more than Φ has).
     Counter: ``blocks_computed`` (block × configuration computations in this process).
     """
 
-    def __init__(self, models, rods, objective: str, diagonal: np.ndarray, cache_bytes: int):
+    def __init__(self, models, rods, objective: str, diagonal: np.ndarray, cache_bytes=None):
         self.models = tuple(models)
         self.rods = np.asarray(rods, dtype=np.intp)
         self.objective = objective
         self.diag = np.asarray(diagonal, dtype=float)
-        self.cache_bytes = int(cache_bytes)
+        self.cache_bytes = cache_bytes
         M, c = self.diag.shape
         self.shape = (M, c, c)
         self.n_blocks = -(-c // BLOCK)
-        self.slots = max(MIN_SLOTS, min(self.n_blocks,
-                                        self.cache_bytes // (8 * BLOCK * c * max(M, 1))))
         self._reset()
 
     def _reset(self):
+        """Per-process state: no factors, an empty cache sized now."""
+        M, c, _ = self.shape
+        budget = self.cache_bytes
+        if budget is None:
+            budget = available_memory() // 4 or UNKNOWN_MEMORY_CACHE
+        self.slots = max(MIN_SLOTS, min(self.n_blocks, int(budget) // (8 * BLOCK * c * max(M, 1))))
         self._sources = None                                       # CandidateColumns per m
         self._store = None                                         # (slots, BLOCK, c, M)
         self._slot_of = np.full(self.n_blocks, -1, dtype=np.intp)
@@ -65,7 +76,7 @@ class LazyPhi:
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        for key in ("_sources", "_store", "_slot_of", "_block_in", "_used", "_clock",
+        for key in ("slots", "_sources", "_store", "_slot_of", "_block_in", "_used", "_clock",
                     "blocks_computed"):
             del state[key]
         return state
@@ -100,6 +111,16 @@ class LazyPhi:
     def fits(self, cols: np.ndarray) -> bool:
         """Whether the placements ``cols`` (u, P) need no more blocks than the cache holds."""
         return np.unique(cols // BLOCK).size <= self.slots
+
+    def visit_order(self, X: np.ndarray) -> np.ndarray:
+        """An order of the placements X (P, u) that spares the cache: sorted by the blocks
+        they miss (resident blocks count as none), so that those needing no new block come
+        first and the others follow grouped by the blocks they share — a batch larger than
+        the cache (a whole swap neighbourhood) then loads each missing block once instead of
+        cycling through the cache. Values do not depend on the order."""
+        blocks = X // BLOCK
+        missing = np.sort(np.where(self._slot_of[blocks] >= 0, -1, blocks), axis=1)
+        return np.lexsort(missing.T[::-1])
 
     def submatrix(self, m: int, S) -> np.ndarray:
         """Φ_{m,SS} (u, u) of one configuration and one placement."""
@@ -144,6 +165,14 @@ class LazyPhi:
         for m, columns in enumerate(self._sources):
             self._store[slot, :J.size, :, m] = columns(J).T
         self.blocks_computed += len(self._sources)
+
+
+def available_memory() -> int:
+    """Bytes of physical memory free now (Linux/macOS ``sysconf``; 0 if it cannot tell)."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 0
 
 
 def block_positions(b: int, c: int) -> np.ndarray:

@@ -23,7 +23,9 @@ least-squares value g_Sᵀ Φ_SS⁺ g_S — finite, never NaN.
 Work is cut into chunks of placements so that memory stays bounded; results do not depend on
 the chunking (every operation is elementwise per placement). A lazy scenario set
 (:mod:`placement.lazy`) supplies the Φ_SS blocks from its column cache instead of the dense
-array; a chunk that needs more column blocks than the cache holds is halved until it fits.
+array; the placements of a batch are visited in the order of
+:meth:`~placement.lazy.LazyPhi.visit_order` (those whose blocks are resident first), and a
+chunk that needs more column blocks than the cache holds is halved until it fits.
 """
 
 from __future__ import annotations
@@ -129,8 +131,10 @@ class Objective:
         worst = np.empty(P, dtype=np.intp)
         beta = np.empty((P, self.M, self.L)) if per_scenario else None
         step = self.chunk_size(X.shape[1])
+        order = (self.scenarios.Phi.visit_order(X) if self._PhiT is None and X.shape[1] > 1
+                 else np.arange(P))
         for start in range(0, P, step):
-            part = slice(start, min(start + step, P))
+            part = order[start:start + step]
             b = self._chunk_beta(X[part])
             flat = b.reshape(b.shape[0], -1)
             values[part] = flat.max(axis=1) if self.aggregate == "max" else flat.mean(axis=1)
@@ -140,6 +144,38 @@ class Objective:
         self.evaluations += P
         self.scenario_evaluations += P * self.M * self.L
         return Evaluation(values=values, worst=worst, beta=beta)
+
+    def drop_one(self, S) -> np.ndarray:
+        """Aggregate objective (n,) of the n sets ``S`` without ``S[k]``, k = 0..n−1 (counted
+        as n evaluations), from one factorization of Φ_SS per configuration.
+
+        With Φ_SS positive definite, x = Φ_SS⁻¹ g_S the link forces of eq 25 up to sign and
+        C = Φ_SS⁻¹, dropping link k lowers the reduction of eq 27 by its Schur complement:
+        ``q(S \\ {k}) = q(S) − x_k² / C_kk``. A Φ_SS with a pivot at or below the dependent-link
+        threshold (:func:`pivot_threshold`) is evaluated set by set instead.
+        """
+        S = self._check(np.asarray(S)[None, :])[0]
+        n = S.size
+        if n < 2:
+            raise PlacementError(f"drop_one needs a set of at least two links, got {n}")
+        A = self._block(S)                                           # (M, n, n)
+        threshold = pivot_threshold(np.diagonal(A, axis1=1, axis2=2).T, self.floor).T
+        try:
+            pivots = np.diagonal(np.linalg.cholesky(A), axis1=1, axis2=2) ** 2
+        except np.linalg.LinAlgError:
+            pivots = None
+        if pivots is None or np.any(pivots <= threshold):
+            return self(np.broadcast_to(S, (n, n))[~np.eye(n, dtype=bool)].reshape(n, n - 1))
+        C = np.linalg.inv(A)
+        G = self.scenarios.g[:, :, S]                                # (M, L, n)
+        x = np.einsum("mij,mlj->mli", C, G)
+        q = np.einsum("mli,mli->ml", G, x)[:, :, None] - x ** 2 / np.diagonal(
+            C, axis1=1, axis2=2)[:, None, :]                         # (M, L, n)
+        beta = np.where(self._corrects[:, :, None], 1.0 - q / self._twoV[:, :, None], 0.0)
+        flat = beta.reshape(-1, n)
+        self.evaluations += n
+        self.scenario_evaluations += n * self.M * self.L
+        return flat.max(axis=0) if self.aggregate == "max" else flat.mean(axis=0)
 
     def beta(self, X) -> np.ndarray:
         """Per-scenario β (P, M, L) of the placements X (P, u)."""
@@ -163,6 +199,12 @@ class Objective:
         if X.size and (X.min() < 0 or X.max() >= self.n_candidates):
             raise PlacementError(f"candidate positions must lie in 0..{self.n_candidates - 1}")
         return X.astype(np.intp, copy=False)
+
+    def _block(self, S: np.ndarray) -> np.ndarray:
+        """Φ_SS (M, n, n) of one set S (n,) in every configuration."""
+        if self._PhiT is not None:
+            return self._PhiT[S[:, None], S[None, :]].transpose(2, 0, 1)
+        return self.scenarios.Phi.gather(S[:, None])[:, :, 0, :].transpose(2, 0, 1)
 
     def _chunk_beta(self, X: np.ndarray) -> np.ndarray:
         """β (P, M, L) of one chunk; halved while a lazy Φ cannot hold its column blocks."""

@@ -15,7 +15,7 @@ picklable and cheap to ship to parallel workers.
 Storage: Φ is M·c² doubles. When that would take more than half of the free memory,
 ``storage="auto"`` (the default) builds a lazy set instead (:class:`placement.lazy.LazyPhi`:
 per configuration the factors and Φ_jj, columns computed in blocks when a placement needs
-them) and says so with a :class:`ScenarioStorageWarning`; ``"dense"`` and ``"lazy"`` force
+them, cached) and says so with a :class:`ScenarioStorageWarning`; ``"dense"`` and ``"lazy"`` force
 one form. Values agree to round-off; the methods that read the whole Φ (``bnb``) need the
 dense form.
 
@@ -27,7 +27,6 @@ Workers only read their arguments.
 
 from __future__ import annotations
 
-import os
 import warnings
 from dataclasses import dataclass
 from typing import Mapping
@@ -41,7 +40,7 @@ from vgtcore.influence import Influence, QuadraticForm
 from vgtcore.model import Model
 from vgtcore.statics import Statics
 
-from .lazy import LazyPhi, diagonal_blocks
+from .lazy import LazyPhi, available_memory, diagonal_blocks
 from .parallel import effective_jobs, parallel_map
 
 #: chunks of configurations per worker in :func:`build_scenarios` (more than one, so that
@@ -294,14 +293,6 @@ def _configuration_forms(names, models, candidates: np.ndarray, loads: dict, obj
     return tuple(np.stack(arrays) for arrays in zip(*parts))
 
 
-def available_memory() -> int:
-    """Bytes of physical memory free now (Linux/macOS ``sysconf``; 0 if it cannot tell)."""
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return 0
-
-
 def dense_bytes(n_configurations: int, n_candidates: int, n_loads: int) -> int:
     """Bytes of a dense scenario set: Φ (M c²), g (M L c) and 2V (M L) doubles."""
     return 8 * n_configurations * (n_candidates ** 2 + n_loads * n_candidates + n_loads)
@@ -343,15 +334,6 @@ def choose_storage(storage: str, n_configurations: int, n_candidates: int, n_loa
     return "lazy"
 
 
-def cache_budget(cache_bytes=None) -> int:
-    """Bytes of a lazy set's block cache: ``cache_bytes``, or a quarter of the free memory
-    (256 MiB if unknown). :class:`~placement.lazy.LazyPhi` never holds more blocks than Φ has."""
-    if cache_bytes is None:
-        free = available_memory()
-        cache_bytes = free // 4 if free else 256 * 2**20
-    return int(cache_bytes)
-
-
 def build_scenarios(model: Model, configurations=None, loads=None, objective: str = "energy",
                     candidates=None, exclude=None, n_jobs=None, storage: str = "auto",
                     cache_bytes: int | None = None) -> ScenarioSet:
@@ -361,7 +343,8 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     ``objective``: ``"energy"``, ``"points"`` or ``"component"``; ``candidates`` /
     ``exclude``: see :func:`candidate_rods`; ``n_jobs``: joblib workers (default: all cores);
     ``storage``: ``"auto"``, ``"dense"`` or ``"lazy"`` (:func:`choose_storage`);
-    ``cache_bytes``: a lazy set's block cache (:func:`cache_budget`).
+    ``cache_bytes``: a lazy set's block cache (default: a quarter of the free memory, see
+    :class:`~placement.lazy.LazyPhi`).
     A configuration whose K is singular raises
     :class:`~vgtcore.errors.SingularStructureError` naming it.
     """
@@ -379,8 +362,7 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
                            lazy) for c in chunks], n_jobs=n_jobs)
     Phi, g, twoV = (np.concatenate(arrays) for arrays in zip(*parts))
     if lazy:
-        Phi = LazyPhi(models, rods, objective, Phi,
-                      cache_budget(cache_bytes))
+        Phi = LazyPhi(models, rods, objective, Phi, cache_bytes)
     return ScenarioSet(objective=objective, Phi=Phi, g=g, twoV=twoV,
                        configurations=tuple(confs), loads=tuple(sets),
                        candidates=tuple(model.rod_ids[i] for i in rods), rod_indices=rods,

@@ -86,6 +86,24 @@ def test_eviction_and_pickling_do_not_change_a_bit(monkeypatch):
     np.testing.assert_array_equal(Objective(back).beta(wide), Objective(roomy).beta(wide))
 
 
+def test_a_swap_neighbourhood_larger_than_the_cache_loads_each_block_once(monkeypatch):
+    """Two sweeps over every candidate (both members of S swapped out) in one batch: in the
+    visit order each block is computed once, not once per sweep as a cyclic scan would."""
+    model = tower3d(levels=8)
+    confs = shaken(model, 2)
+    monkeypatch.setattr(lazy, "MIN_SLOTS", 3)
+    sc = build_scenarios(model, confs, n_jobs=1, storage="lazy", cache_bytes=0)
+    c, n_blocks = sc.n_candidates, sc.Phi.n_blocks
+    S = np.array([0, 1])
+    others = np.arange(2, c)
+    X = np.concatenate([np.column_stack([np.full(others.size, S[1]), others]),
+                        np.column_stack([np.full(others.size, S[0]), others])])
+    beta = Objective(sc).beta(X)
+    assert sc.Phi.blocks_computed == n_blocks * 2                      # each block once
+    dense = build_scenarios(model, confs, n_jobs=1, storage="dense")
+    np.testing.assert_allclose(beta, Objective(dense).beta(X), rtol=0, atol=1e-12)
+
+
 def test_lazy_searches_agree_with_dense_and_over_n_jobs():
     model = tower3d(levels=6)
     confs = shaken(model, 3)

@@ -260,3 +260,33 @@ def test_a_dense_scenario_set_too_large_for_memory_is_refused_before_any_work(mo
         build_scenarios(model, candidates=list(model.rod_ids), n_jobs=1, storage="dense")
     monkeypatch.undo()
     assert build_scenarios(model, candidates=list(model.rod_ids), n_jobs=1).Phi.shape == (1, c, c)
+
+
+def test_drop_one_equals_evaluating_each_smaller_set():
+    """The Schur-complement shortcut against the batched evaluation of every S without one
+    link; dependent links (a singular Φ_SS) fall back to that evaluation."""
+    from trusses import tower3d, warren
+
+    from placement.ga import without_each
+    from placement.scenarios import build_scenarios
+
+    model = tower3d(levels=5)
+    rng = np.random.default_rng(2)
+    confs = [model.coords + 0.02 * rng.standard_normal(model.coords.shape) for _ in range(3)]
+    for storage in ("dense", "lazy"):
+        sc = build_scenarios(model, confs, n_jobs=1, storage=storage)
+        for aggregate in ("max", "mean"):
+            objective = Objective(sc, aggregate)
+            for n in (2, 5, 11):
+                S = np.sort(rng.choice(sc.n_candidates, size=n, replace=False))
+                before = objective.evaluations
+                fast = objective.drop_one(S)
+                assert objective.evaluations == before + n
+                np.testing.assert_allclose(fast, objective(without_each(S)), rtol=0, atol=1e-12)
+    # more links than the two-DOF precision point can use: Φ_SS is singular
+    sc = build_scenarios(warren(bays=4), objective="points", n_jobs=1)
+    objective = Objective(sc)
+    S = np.arange(4)
+    np.testing.assert_array_equal(objective.drop_one(S), objective(without_each(S)))
+    with pytest.raises(PlacementError, match="at least two links"):
+        objective.drop_one([3])
