@@ -76,10 +76,8 @@ class CandidateColumns:
     * ``"component"`` (eqs 2-17): ``Φ^e[:, J] = v^eᵀ k^e⁺ v^e_J`` within each component e,
       zero elsewhere; ``v^e`` and ``k^e⁺ v^e`` are made once per component.
 
-    Each column is computed on its own (sparse products and triangular solves per right-hand
-    side), so its value does not depend on which other columns are asked for with it.
-    :class:`Influence` takes its dense Φ from here; a lazy scenario set
-    (:mod:`placement.lazy`) takes blocks of columns.
+    :class:`Influence` takes its dense Φ from here (all columns at once); a lazy scenario set
+    (:mod:`placement.lazy`) takes fixed blocks of columns.
     """
 
     def __init__(self, statics, candidates, objective: str):
