@@ -327,6 +327,25 @@ def _extent(model) -> float:
     return max(float(np.ptp(model.coords, axis=0).max()), float(model.lengths.max()))
 
 
+def _reporter(hist: dict):
+    """``report()``: the state of a direct-problem iteration, for error messages."""
+    def report():
+        return (f"phi = {hist['phi'][-1]:.3g}, max length error = "
+                f"{hist['max_length_error'][-1]:.3g} m after {len(hist['step_norm'])} iterations")
+    return report
+
+
+def _inverse_reporter(hist: dict):
+    """``report()``: the state of an inverse-problem iteration, for error messages."""
+    def report():
+        if not hist["phi"]:
+            return "no step taken"
+        return (f"sum of squared rod length errors = {hist['constraint_sq'][-1]:.3g} m², "
+                f"max multiplier change = {hist['d_lambda'][-1]:.3g}, "
+                f"phi = {hist['phi'][-1]:.3g} after {len(hist['phi'])} iterations")
+    return report
+
+
 def _check_step(model, extent, what, step, k, report) -> float:
     """Max-norm of a Newton step; refuses a non-finite or runaway one (divergence)."""
     norm = float(np.abs(step).max(initial=0.0))
@@ -477,32 +496,17 @@ class _Direct:
         scale = float(L.mean())
         accept = max(tol * scale, ROUND_OFF * float(np.abs(X).max()))
         hist = {"phi": [], "max_length_error": [], "step_norm": [], "safeguarded": []}
-
-        def report():
-            return (f"phi = {hist['phi'][-1]:.3g}, max length error = "
-                    f"{hist['max_length_error'][-1]:.3g} m after "
-                    f"{len(hist['step_norm'])} iterations")
-
+        report = _reporter(hist)
         for k in range(max_iter + 1):
             local = _local_terms(X, model.rod_nodes)
             dL = local[0] - L
             hist["phi"].append(0.5 * float(dL @ dL))
             hist["max_length_error"].append(float(np.abs(dL).max()))
             if hist["max_length_error"][-1] <= accept:
-                flipped = self.mirror.flipped(X)
-                if flipped:
-                    raise ConvergenceError(
-                        f"{model.source}: {what} jumped to the mirror-image assembly of "
-                        f"component {flipped[0]!r} (the lengths are met, but on another "
-                        f"branch): take smaller steps ({report()})")
-                return PositionResult(X, local[0], True, k, hist["phi"][-1],
-                                      hist["max_length_error"][-1], hist,
-                                      f"converged in {k} iterations")
+                return self._converged(X, local[0], k, hist, what, report)
             if k == max_iter:
                 break
-            if k > 0 and hist["step_norm"][-1] <= 1e-3 * tol * scale:
-                raise ConvergenceError(f"{model.source}: {what} stalled: the lengths cannot be "
-                                       f"reached ({report()})")
+            self._check_stall(hist, k, tol * scale, what, report)
             step, safeguarded = self.step(local, L)
             if step is None:
                 raise ConvergenceError(f"{model.source}: {what}: the Hessian (eq 59) and G (eq 32) "
@@ -513,6 +517,22 @@ class _Direct:
             hist["safeguarded"].append(safeguarded)
         raise ConvergenceError(f"{model.source}: {what} did not converge ({report()})")
 
+    def _converged(self, X, l, k, hist, what, report) -> PositionResult:
+        """The result of a converged iteration ``k``, unless X is a mirror-image assembly."""
+        flipped = self.mirror.flipped(X)
+        if flipped:
+            raise ConvergenceError(
+                f"{self.model.source}: {what} jumped to the mirror-image assembly of "
+                f"component {flipped[0]!r} (the lengths are met, but on another "
+                f"branch): take smaller steps ({report()})")
+        return PositionResult(X, l, True, k, hist["phi"][-1], hist["max_length_error"][-1],
+                              hist, f"converged in {k} iterations")
+
+    def _check_stall(self, hist, k, step_floor, what, report):
+        """A step of at most 1e-3 · ``step_floor`` (tol · ℓ) without convergence: a stall."""
+        if k > 0 and hist["step_norm"][-1] <= 1e-3 * step_floor:
+            raise ConvergenceError(f"{self.model.source}: {what} stalled: the lengths cannot be "
+                                   f"reached ({report()})")
 
     def accelerated(self, X0: np.ndarray, L, tol, max_iter, what) -> PositionResult:
         """Gauss–Newton with the second-order term of the lengths, on the lean path.
@@ -533,12 +553,7 @@ class _Direct:
         scale = float(L.sum()) / L.size
         accept = max(tol * scale, ROUND_OFF * float(np.abs(X0).max()))
         hist = {"phi": [], "max_length_error": [], "step_norm": [], "accelerated": []}
-
-        def report():
-            return (f"phi = {hist['phi'][-1]:.3g}, max length error = "
-                    f"{hist['max_length_error'][-1]:.3g} m after "
-                    f"{len(hist['step_norm'])} iterations")
-
+        report = _reporter(hist)
         for k in range(max_iter + 1):
             r, l = rods.lengths(z)
             dL = l - L
@@ -548,19 +563,10 @@ class _Direct:
             if err <= accept:
                 X = X0.copy()
                 X.reshape(-1)[free] = z
-                flipped = self.mirror.flipped(X)
-                if flipped:
-                    raise ConvergenceError(
-                        f"{model.source}: {what} jumped to the mirror-image assembly of "
-                        f"component {flipped[0]!r} (the lengths are met, but on another "
-                        f"branch): take smaller steps ({report()})")
-                return PositionResult(X, l, True, k, hist["phi"][-1], err, hist,
-                                      f"converged in {k} iterations")
+                return self._converged(X, l, k, hist, what, report)
             if k == max_iter:
                 break
-            if k > 0 and hist["step_norm"][-1] <= 1e-3 * tol * scale:
-                raise ConvergenceError(f"{model.source}: {what} stalled: the lengths cannot be "
-                                       f"reached ({report()})")
+            self._check_stall(hist, k, tol * scale, what, report)
             c, J = rods.jacobian(r, l)
             factor = cholesky(J.T @ J)
             if factor is None:
@@ -781,13 +787,7 @@ class _Inverse:
         X = np.array(X, dtype=float)
         x = X.reshape(-1)
         hist = {"phi": [], "constraint_sq": [], "d_lambda": [], "step_norm": []}
-
-        def report():
-            if not hist["phi"]:
-                return "no step taken"
-            return (f"sum of squared rod length errors = {hist['constraint_sq'][-1]:.3g} m², "
-                    f"max multiplier change = {hist['d_lambda'][-1]:.3g}, "
-                    f"phi = {hist['phi'][-1]:.3g} after {len(hist['phi'])} iterations")
+        report = _inverse_reporter(hist)
 
         local = _local_terms(X, model.rod_nodes)
         phi = 0.5 * float(self.s @ (local[0][self.springs] - D) ** 2)
@@ -807,21 +807,30 @@ class _Inverse:
             local = _local_terms(X, model.rod_nodes)
             phi_new = 0.5 * float(self.s @ (local[0][self.springs] - D) ** 2)
             csq = float(np.sum((local[0][checked] - Lchk) ** 2))
-            crit = {"d_lambda": self.sigma * float(np.abs(dlam).max(initial=0.0)),
-                    "constraint_sq": csq, "d_phi": self.sigma * abs(phi_new - phi)}
+            crit = self._criteria(hist, phi_new, phi, dlam, csq, norm, what, report)
             phi = phi_new
-            hist["phi"].append(self.sigma * phi)
-            hist["constraint_sq"].append(csq)
-            hist["d_lambda"].append(crit["d_lambda"])
-            hist["step_norm"].append(norm)
-            met = {key: crit[key] < self.eps[key] for key in crit}
-            if all(met.values()):
+            if crit is not None:
                 return X, lam, crit, k, hist
-            if met["d_lambda"] and met["d_phi"] and hist["step_norm"][-1] < self.tol * self.ell:
-                raise ConvergenceError(f"{model.source}: {what} stalled with rod lengths "
-                                       f"still wrong: a target out of reach ({report()})")
         raise ConvergenceError(f"{model.source}: {what} did not converge in "
                                f"{self.max_iter} iterations ({report()})")
+
+    def _criteria(self, hist, phi_new, phi, dlam, csq, norm, what, report):
+        """The three criteria of eq 79 after a step (recorded in ``hist``): their values when
+        all hold, None while iterating; a stall (multipliers and φ settled, lengths still
+        wrong) raises ConvergenceError."""
+        crit = {"d_lambda": self.sigma * float(np.abs(dlam).max(initial=0.0)),
+                "constraint_sq": csq, "d_phi": self.sigma * abs(phi_new - phi)}
+        hist["phi"].append(self.sigma * phi_new)
+        hist["constraint_sq"].append(csq)
+        hist["d_lambda"].append(crit["d_lambda"])
+        hist["step_norm"].append(norm)
+        met = {key: crit[key] < self.eps[key] for key in crit}
+        if all(met.values()):
+            return crit
+        if met["d_lambda"] and met["d_phi"] and norm < self.tol * self.ell:
+            raise ConvergenceError(f"{self.model.source}: {what} stalled with rod lengths "
+                                   f"still wrong: a target out of reach ({report()})")
+        return None
 
     def _lean_terms(self, r, l, rest, cons, lam, B):
         """Gradient (eq 63) over the free DOFs and the Jacobian at rod vectors ``r``; ``B``
@@ -861,13 +870,7 @@ class _Inverse:
         rest[springs] = D
         B = np.zeros((n + cons.size, n + cons.size))
         hist = {"phi": [], "constraint_sq": [], "d_lambda": [], "step_norm": []}
-
-        def report():
-            if not hist["phi"]:
-                return "no step taken"
-            return (f"sum of squared rod length errors = {hist['constraint_sq'][-1]:.3g} m², "
-                    f"max multiplier change = {hist['d_lambda'][-1]:.3g}, "
-                    f"phi = {hist['phi'][-1]:.3g} after {len(hist['phi'])} iterations")
+        report = _inverse_reporter(hist)
 
         r, l = rods.lengths(z)
         dD = l[springs] - D
@@ -887,23 +890,11 @@ class _Inverse:
             dD = l[springs] - D
             phi_new = 0.5 * float(s @ (dD * dD))
             e = l[checked] - Lchk
-            csq = float(e @ e)
-            crit = {"d_lambda": self.sigma * float(np.abs(dlam).max(initial=0.0)),
-                    "constraint_sq": csq, "d_phi": self.sigma * abs(phi_new - phi)}
+            crit = self._criteria(hist, phi_new, phi, dlam, float(e @ e), norm, what, report)
             phi = phi_new
-            hist["phi"].append(self.sigma * phi)
-            hist["constraint_sq"].append(csq)
-            hist["d_lambda"].append(crit["d_lambda"])
-            hist["step_norm"].append(norm)
-            eps = self.eps
-            if (crit["d_lambda"] < eps["d_lambda"] and csq < eps["constraint_sq"]
-                    and crit["d_phi"] < eps["d_phi"]):
+            if crit is not None:
                 X.reshape(-1)[free] = z
                 return X, lam, crit, k, hist
-            if (crit["d_lambda"] < eps["d_lambda"] and crit["d_phi"] < eps["d_phi"]
-                    and norm < self.tol * self.ell):
-                raise ConvergenceError(f"{model.source}: {what} stalled with rod lengths "
-                                       f"still wrong: a target out of reach ({report()})")
         raise ConvergenceError(f"{model.source}: {what} did not converge in "
                                f"{self.max_iter} iterations ({report()})")
 
