@@ -51,7 +51,7 @@ from . import parallel
 from .ga import GAState, GeneticSearch, finish_starts, seed_sequence
 from .objective import Objective
 from .outputs import input_hashes, prepare_output, write_csv, write_json
-from .lazy import LazyPhi, block_order
+from .lazy import LazyPhi
 from .scenarios import ScenarioSet, build_scenarios, choose_storage
 from .search import Problem, SearchResult, make_result, search
 from .study import Study, load_study, read_coordinates
@@ -241,11 +241,12 @@ def _precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar) 
             parts.append(d)
             progress.update(c.stop - c.start)
     rods = np.asarray(study.candidates, dtype=np.intp)
-    Phi, g, twoV = (np.concatenate([p[key] for p in parts]) for key in ("Phi", "g", "twoV"))
+    Phi = np.concatenate([p["Phi"] for p in parts])
     if storage == "lazy":
-        Phi = LazyPhi([model.with_coords(x) for x in configs.coords], rods, study.objective, Phi,
-                      block_order(Phi, g, twoV))
-    return ScenarioSet(objective=study.objective, Phi=Phi, g=g, twoV=twoV,
+        Phi = LazyPhi([model.with_coords(x) for x in configs.coords], rods, study.objective, Phi)
+    return ScenarioSet(objective=study.objective, Phi=Phi,
+                       g=np.concatenate([p["g"] for p in parts]),
+                       twoV=np.concatenate([p["twoV"] for p in parts]),
                        configurations=configs.names, loads=tuple(l.name for l in study.loads),
                        candidates=candidates, rod_indices=rods,
                        components=tuple(model.component[i] for i in rods), source=model.source)

@@ -6,22 +6,17 @@ placements it tries, and a GA or a swap search keeps coming back to the same few
 rods. :class:`LazyPhi` stores instead, per configuration, what a column needs
 (:class:`vgtcore.influence.CandidateColumns`: the factorized K for the energy objective,
 eqs 22-27; W for the precision points, eqs 28-30; the component blocks, eqs 2-17) and the
-diagonal Φ_jj, and computes ``Φ[:, J]`` of every configuration for a block J of
-:data:`BLOCK` candidates when a placement first needs one of them. Blocks are kept in a cache
-of fixed size, the least recently used evicted first: ``cache_bytes``, or a quarter of the
-memory free when the process first holds the set (each parallel worker sizes its own, after
-the others have taken theirs).
-
-The blocks group the candidates by strength (:func:`block_order`: the largest share of a
-scenario's energy that the rod corrects alone, eq 27 with u = 1), so that the rods a search
-keeps drawing share a few blocks that stay resident, and the weak ones, drawn rarely, share
-the others.
+diagonal Φ_jj, and computes ``Φ[:, J]`` of every configuration for a block of
+:data:`BLOCK` consecutive candidates when a placement first needs one of them. Blocks are
+kept in a cache of fixed size, the least recently used evicted first: ``cache_bytes``, or a
+quarter of the memory free when the process first holds the set (each parallel worker sizes
+its own, after the others have taken theirs).
 
 Same answer everywhere: a block is always computed whole, by the same code from the same
 configuration, so its bits do not depend on which placements asked for it, on what was
 evicted before, or on the process (parallel workers rebuild the factors they need from the
 configuration models; factors and cache are not pickled). The u×u blocks are symmetrized,
-``½(Φ_SS + Φ_SSᵀ)``, as the dense Φ is, and their diagonal is the stored Φ_jj.
+``½(Φ_SS + Φ_SSᵀ)``, as the dense Φ is.
 """
 
 from __future__ import annotations
@@ -34,11 +29,10 @@ from threadpoolctl import threadpool_limits
 from vgtcore.influence import CandidateColumns
 from vgtcore.statics import Statics
 
-#: candidates per cached column block (from 32 right-hand sides the band solves are blocked,
-#: level-3 BLAS: ~20 µs a column on the 1,513-rod mast instead of ~34)
-BLOCK = 32
+#: candidates per cached column block
+BLOCK = 16
 #: fewest blocks the cache holds, whatever its byte budget
-MIN_SLOTS = 16
+MIN_SLOTS = 64
 #: cache bytes when the free memory cannot be told
 UNKNOWN_MEMORY_CACHE = 256 * 2**20
 
@@ -48,15 +42,13 @@ class LazyPhi:
 
     ``models``: the M configuration :class:`~vgtcore.model.Model` s; ``rods``: the c
     candidate rod indices; ``objective``: ``"energy"``, ``"points"`` or ``"component"``;
-    ``diagonal`` (M, c): Φ_jj (:func:`diagonal_blocks`); ``order`` (c,): the candidate
-    positions block after block (:func:`block_order`; default: their own order);
+    ``diagonal`` (M, c): Φ_jj (from :func:`diagonal_blocks`, the same block computation);
     ``cache_bytes``: memory of the block cache (default: a quarter of the free memory, in
     each process; at least :data:`MIN_SLOTS` blocks, never more than Φ has).
     Counter: ``blocks_computed`` (block × configuration computations in this process).
     """
 
-    def __init__(self, models, rods, objective: str, diagonal: np.ndarray, order=None,
-                 cache_bytes=None):
+    def __init__(self, models, rods, objective: str, diagonal: np.ndarray, cache_bytes=None):
         self.models = tuple(models)
         self.rods = np.asarray(rods, dtype=np.intp)
         self.objective = objective
@@ -64,10 +56,6 @@ class LazyPhi:
         self.cache_bytes = cache_bytes
         M, c = self.diag.shape
         self.shape = (M, c, c)
-        self.order = np.arange(c, dtype=np.intp) if order is None else np.asarray(order, np.intp)
-        rank = np.empty(c, dtype=np.intp)
-        rank[self.order] = np.arange(c)
-        self.block_of, self.offset = rank // BLOCK, rank % BLOCK
         self.n_blocks = -(-c // BLOCK)
         self._reset()
 
@@ -112,20 +100,17 @@ class LazyPhi:
 
         Batches should need at most :attr:`slots` distinct blocks (see :meth:`fits`); the
         cache grows for one that needs more."""
-        blocks = np.unique(self.block_of[cols])
+        blocks = np.unique(cols // BLOCK)
         if blocks.size > self.slots:
             self._grow(blocks.size)
         self._load(blocks)
-        G = self._store[self._slot_of[self.block_of[cols]][None, :, :],
-                        self.offset[cols][None, :, :], cols[:, None, :]]
-        W = 0.5 * (G + G.transpose(1, 0, 2, 3))
-        u = cols.shape[0]
-        W[np.arange(u), np.arange(u)] = self.diag.T[cols]
-        return W
+        G = self._store[self._slot_of[cols // BLOCK][None, :, :], (cols % BLOCK)[None, :, :],
+                        cols[:, None, :]]
+        return 0.5 * (G + G.transpose(1, 0, 2, 3))
 
     def fits(self, cols: np.ndarray) -> bool:
         """Whether the placements ``cols`` (u, P) need no more blocks than the cache holds."""
-        return np.unique(self.block_of[cols]).size <= self.slots
+        return np.unique(cols // BLOCK).size <= self.slots
 
     def visit_order(self, X: np.ndarray) -> np.ndarray:
         """An order of the placements X (P, u) that spares the cache: sorted by the blocks
@@ -133,7 +118,7 @@ class LazyPhi:
         first and the others follow grouped by the blocks they share — a batch larger than
         the cache (a whole swap neighbourhood) then loads each missing block once instead of
         cycling through the cache. Values do not depend on the order."""
-        blocks = self.block_of[X]
+        blocks = X // BLOCK
         missing = np.sort(np.where(self._slot_of[blocks] >= 0, -1, blocks), axis=1)
         return np.lexsort(missing.T[::-1])
 
@@ -176,7 +161,7 @@ class LazyPhi:
         if self._sources is None:
             self._sources = [CandidateColumns(Statics(model), self.rods, self.objective)
                              for model in self.models]
-        J = self.order[b * BLOCK:(b + 1) * BLOCK]
+        J = block_positions(b, self.shape[1])
         for m, columns in enumerate(self._sources):
             self._store[slot, :J.size, :, m] = columns(J).T
         self.blocks_computed += len(self._sources)
@@ -190,21 +175,17 @@ def available_memory() -> int:
         return 0
 
 
-def block_order(diagonal: np.ndarray, g: np.ndarray, twoV: np.ndarray) -> np.ndarray:
-    """Candidate positions (c,) strongest first: by the largest share of a scenario's
-    energy the rod corrects alone, ``max_{m,l} g²_{m,l,j} / (Φ_{m,jj} 2V_{m,l})`` (eq 27 with
-    u = 1; 0 for a rod with Φ_jj = 0), ties by position."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        share = g ** 2 / (diagonal[:, None, :] * twoV[:, :, None])         # (M, L, c)
-    share = np.where(np.isfinite(share), share, 0.0).reshape(-1, g.shape[2]).max(axis=0)
-    return np.argsort(-share, kind="stable")
+def block_positions(b: int, c: int) -> np.ndarray:
+    """Candidate positions of column block ``b`` among c candidates."""
+    return np.arange(b * BLOCK, min((b + 1) * BLOCK, c), dtype=np.intp)
 
 
 def diagonal_blocks(columns: CandidateColumns) -> np.ndarray:
-    """Φ_jj (c,) of one configuration, computed block by block (memory of one block)."""
+    """Φ_jj (c,) of one configuration, computed block by block as :class:`LazyPhi` does,
+    keeping only the diagonal (memory of one block)."""
     c = columns.n_candidates
     out = np.empty(c)
-    for start in range(0, c, BLOCK):
-        J = np.arange(start, min(start + BLOCK, c), dtype=np.intp)
+    for b in range(-(-c // BLOCK)):
+        J = block_positions(b, c)
         out[J] = columns(J)[J, np.arange(J.size)]
     return out

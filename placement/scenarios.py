@@ -40,7 +40,7 @@ from vgtcore.influence import Influence, QuadraticForm
 from vgtcore.model import Model
 from vgtcore.statics import Statics
 
-from .lazy import LazyPhi, available_memory, block_order, diagonal_blocks
+from .lazy import LazyPhi, available_memory, diagonal_blocks
 from .parallel import effective_jobs, parallel_map
 
 #: chunks of configurations per worker in :func:`build_scenarios` (more than one, so that
@@ -362,7 +362,7 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
                            lazy) for c in chunks], n_jobs=n_jobs)
     Phi, g, twoV = (np.concatenate(arrays) for arrays in zip(*parts))
     if lazy:
-        Phi = LazyPhi(models, rods, objective, Phi, block_order(Phi, g, twoV), cache_bytes)
+        Phi = LazyPhi(models, rods, objective, Phi, cache_bytes)
     return ScenarioSet(objective=objective, Phi=Phi, g=g, twoV=twoV,
                        configurations=tuple(confs), loads=tuple(sets),
                        candidates=tuple(model.rod_ids[i] for i in rods), rod_indices=rods,

@@ -65,7 +65,6 @@ def test_lazy_beta_equals_dense_for_every_objective(case):
 
 
 def test_eviction_and_pickling_do_not_change_a_bit(monkeypatch):
-    monkeypatch.setattr(lazy, "BLOCK", 8)                 # 12 blocks of the 96 rods
     model = tower3d(levels=8)
     confs = shaken(model, 2)
     roomy = build_scenarios(model, confs, n_jobs=1, storage="lazy")
@@ -90,14 +89,13 @@ def test_eviction_and_pickling_do_not_change_a_bit(monkeypatch):
 def test_a_swap_neighbourhood_larger_than_the_cache_loads_each_block_once(monkeypatch):
     """Two sweeps over every candidate (both members of S swapped out) in one batch: in the
     visit order each block is computed once, not once per sweep as a cyclic scan would."""
-    monkeypatch.setattr(lazy, "BLOCK", 8)
     model = tower3d(levels=8)
     confs = shaken(model, 2)
     monkeypatch.setattr(lazy, "MIN_SLOTS", 3)
     sc = build_scenarios(model, confs, n_jobs=1, storage="lazy", cache_bytes=0)
     c, n_blocks = sc.n_candidates, sc.Phi.n_blocks
-    S = sc.Phi.order[:2]                                  # two rods of the first block
-    others = np.setdiff1d(np.arange(c), S)
+    S = np.array([0, 1])
+    others = np.arange(2, c)
     X = np.concatenate([np.column_stack([np.full(others.size, S[1]), others]),
                         np.column_stack([np.full(others.size, S[0]), others])])
     beta = Objective(sc).beta(X)
@@ -206,19 +204,3 @@ def test_study_storage_faults_are_one_line(tmp_path, text, message):
     with pytest.raises(StudyError, match=message) as info:
         load_study(path)
     assert "\n" not in str(info.value)
-
-
-def test_blocks_group_the_candidates_strongest_first():
-    """block_order ranks each rod by the most energy it corrects alone in any scenario,
-    1 − β_{m,l}({j}) from the objective's per-scenario β (eqs 25-27 with u = 1)."""
-    model = tower3d(levels=6)
-    confs = shaken(model, 3)
-    dense = build_scenarios(model, confs, n_jobs=1, storage="dense")
-    lz = build_scenarios(model, confs, n_jobs=1, storage="lazy")
-    c = dense.n_candidates
-    single = Objective(dense).evaluate(np.arange(c)[:, None], per_scenario=True).beta
-    share = (1.0 - single).reshape(c, -1).max(axis=1)
-    ranked = share[lz.Phi.order]
-    assert np.all(np.diff(ranked) <= 1e-12 * ranked[0])           # non-increasing
-    assert np.array_equal(np.sort(lz.Phi.order), np.arange(c))    # a permutation
-    assert lz.Phi.block_of[lz.Phi.order[0]] == 0
