@@ -27,12 +27,15 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from vgtcore.influence import CandidateColumns
-from vgtcore.statics import Statics
+from vgtcore.statics import BLOCKED_RHS, Statics
 
-#: candidates per cached column block
-BLOCK = 16
-#: fewest blocks the cache holds, whatever its byte budget
-MIN_SLOTS = 64
+#: candidates per cached column block: as many right-hand sides as the band solves of
+#: :mod:`vgtcore.statics` take in one level-3 BLAS block (~20 µs a column on the 1,513-rod
+#: mast, ~34 µs in blocks of 16)
+BLOCK = BLOCKED_RHS
+#: fewest blocks the cache holds, whatever its byte budget (any placement of up to 16 links
+#: fits; :meth:`LazyPhi.gather` grows the cache for a batch that needs more)
+MIN_SLOTS = 16
 #: cache bytes when the free memory cannot be told
 UNKNOWN_MEMORY_CACHE = 256 * 2**20
 

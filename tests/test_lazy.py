@@ -65,6 +65,7 @@ def test_lazy_beta_equals_dense_for_every_objective(case):
 
 
 def test_eviction_and_pickling_do_not_change_a_bit(monkeypatch):
+    monkeypatch.setattr(lazy, "BLOCK", 8)                 # 12 blocks of the 96 rods
     model = tower3d(levels=8)
     confs = shaken(model, 2)
     roomy = build_scenarios(model, confs, n_jobs=1, storage="lazy")
@@ -89,6 +90,7 @@ def test_eviction_and_pickling_do_not_change_a_bit(monkeypatch):
 def test_a_swap_neighbourhood_larger_than_the_cache_loads_each_block_once(monkeypatch):
     """Two sweeps over every candidate (both members of S swapped out) in one batch: in the
     visit order each block is computed once, not once per sweep as a cyclic scan would."""
+    monkeypatch.setattr(lazy, "BLOCK", 8)
     model = tower3d(levels=8)
     confs = shaken(model, 2)
     monkeypatch.setattr(lazy, "MIN_SLOTS", 3)
