@@ -30,8 +30,8 @@ from vgtcore.influence import CandidateColumns
 from vgtcore.statics import BLOCKED_RHS, Statics
 
 #: candidates per cached column block: as many right-hand sides as the band solves of
-#: :mod:`vgtcore.statics` take in one level-3 BLAS block (~20 µs a column on the 1,513-rod
-#: mast, ~34 µs in blocks of 16)
+#: :mod:`vgtcore.statics` need to switch to level-3 BLAS (a block of fewer is solved column
+#: by column)
 BLOCK = BLOCKED_RHS
 #: fewest blocks the cache holds, whatever its byte budget (any placement of up to 16 links
 #: fits; :meth:`LazyPhi.gather` grows the cache for a batch that needs more)
