@@ -251,6 +251,16 @@ def test_direct_unreachable_length_raises_with_progress():
         solve_direct(m, {"act": 1.2 * reach})
 
 
+def test_direct_just_out_of_reach_stalls_on_the_eq59_path(monkeypatch):
+    """A length a hair beyond full extension: Newton on eq 40 settles at the nearest
+    geometry with its steps shrinking below tol · ℓ, and says it stalled."""
+    m = fourbar()
+    reach = np.linalg.norm(FOURBAR["E"]) + FOURBAR["a"]
+    monkeypatch.setattr(position, "LEAN_LIMIT", 0)
+    with pytest.raises(ConvergenceError, match="stalled: the lengths cannot be reached"):
+        solve_direct(m, {"act": (1 + 1e-7) * reach})
+
+
 def test_direct_length_validation():
     m = edit(fourbar(), act={"max_length": 2.5})
     with pytest.raises(ModelError, match="not an actuator"):
