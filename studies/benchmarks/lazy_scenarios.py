@@ -16,8 +16,8 @@ its block cache gets a quarter of it, 1 GiB: 23 of the 48 blocks of Φ, so the s
 evicts). Each run builds the scenario set (``precompute_s``) and runs
 ``search(problem, "ga", seed=0)`` with the defaults (``search_s``, its value and evaluation
 count); ``blocks`` is the number of column blocks (32 candidates × M configurations each)
-the lazy cache computed during the search; ``peak_rss_mb`` the process's ``ru_maxrss``. ``same_as_dense``: the GA's value
-within 1e-12 and the same evaluation count as the dense run at that M (M = 120: the lazy
+the lazy cache computed during the search; ``peak_rss_mb`` the process's ``ru_maxrss``.
+``same_as_dense``: the GA's value within 1e-12 and the same evaluation count as the dense run at that M (M = 120: the lazy
 run is compared with nothing, there is no dense run to compare with at that size).
 """
 
