@@ -13,12 +13,13 @@ Runs, each in a fresh subprocess (so that its peak memory is its own): ``dense``
 set to ``AUTO_FREE`` (4 GiB: as on a machine with that much free; the dense set would take
 more than half of it, so it turns lazy by itself and says so — the note is recorded — and
 its block cache gets a quarter of it, 1 GiB: 23 of the 48 blocks of Φ, so the search
-evicts). Each run builds the scenario set (``precompute_s``) and runs
-``search(problem, "ga", seed=0)`` with the defaults (``search_s``, its value and evaluation
-count); ``blocks`` is the number of column blocks (32 candidates × M configurations each)
-the lazy cache computed during the search; ``peak_rss_mb`` the process's ``ru_maxrss``.
-``same_as_dense``: the GA's value within 1e-12 and the same evaluation count as the dense run at that M (M = 120: the lazy
-run is compared with nothing, there is no dense run to compare with at that size).
+evicts). Each run builds the scenario set (``precompute_s``) and runs ``search(problem,
+"ga", seed=0)`` with the defaults (``search_s``, its value and evaluation count); ``blocks``
+is the number of column blocks (32 candidates × M configurations each) the lazy cache
+computed during the search; ``peak_rss_mb`` the process's ``ru_maxrss``. ``same_as_dense``:
+the GA's value within 1e-12 and the same evaluation count as the dense run at that M (M =
+120: the lazy run is compared with nothing, there is no dense run to compare with at that
+size).
 """
 
 from __future__ import annotations
