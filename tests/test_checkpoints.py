@@ -175,7 +175,8 @@ def test_a_damaged_study_record_is_refused_by_name(tmp_path, capsys, campaign, c
     path.write_text(content)
     code, err = resume(capsys, study, out)
     assert code == 2 and err.count("\n") == 1
-    assert f"{path}: damaged checkpoint file ({words}" in err and "use --force to start again" in err
+    assert f"{path}: damaged checkpoint file ({words}" in err
+    assert "use --force to start again" in err
     assert main(["place", str(study), "--output", str(out), "--force", "--quiet"]) == 0
 
 

@@ -4,6 +4,7 @@ written — and the limits checked before any work, each refused with the number
 and how to raise it."""
 
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from vgtcore import (ModelError, NothingToCorrect, Statics, load_model, model_fr
                      model_to_dict)
 from vgtcore.correction import correct
 from vgtcore.initial_residual import load_set_vector
+from placement.campaign import study_from_dict
 from placement.errors import LimitError
 from placement.search import Problem, build_scenarios, search
 from placement.search.limits import Limits
@@ -287,7 +289,8 @@ model = "{(MODELS / 'vgt4.toml').as_posix()}"
 reduced = "{(MODELS / 'vgt4_reduced.toml').as_posix()}"
 methods = ["greedy"]
 [configurations]
-grid = {{ a1 = {{ steps = 178 }}, a2 = {{ steps = 178 }}, a3 = {{ steps = 178 }}, a4 = {{ steps = 178 }} }}
+grid = {{ a1 = {{ steps = 178 }}, a2 = {{ steps = 178 }}, a3 = {{ steps = 178 }},
+         a4 = {{ steps = 178 }} }}
 """
 
 
@@ -296,12 +299,10 @@ def test_a_grid_of_a_billion_configurations_is_refused_at_once(tmp_path, capsys)
     refused(capsys, "place", s, "--output", tmp_path / "o",
             words=(str(s), "1,003,875,856 configurations in the grid (178 × 178 × 178 × 178)",
                    "100,000", "limits.configurations"))
-    one_axis = GRID_STUDY.replace("a2 = { steps = 178 }, a3 = { steps = 178 }, "
-                                  "a4 = { steps = 178 }", "").replace("steps = 178", "steps = "
-                                                                      "1000000000000")
-    s = write(tmp_path, "axis.toml", one_axis.replace("a1 = { steps = 1000000000000 }, ",
-                                                      "a1 = { steps = 1000000000000 }"))
-    refused(capsys, "place", s, "--output", tmp_path / "o", words=("1,000,000,000,000",))
+    head = GRID_STUDY.split("grid =")[0]            # one axis of 10^12 steps: not made either
+    s = write(tmp_path, "axis.toml", head + "grid = { a1 = { steps = 1000000000000 } }\n")
+    refused(capsys, "place", s, "--output", tmp_path / "o",
+            words=("1,000,000,000,000 configurations in the grid (1,000,000,000,000)",))
     assert not (tmp_path / "o").exists()
 
 
@@ -362,3 +363,42 @@ def test_limits_table_of_a_study_is_checked(tmp_path, capsys):
                        ("population = 1.5", ("limits.population", "integer"))]:
         s = study(tmp_path, f"[limits]\n{bad}\n")
         refused(capsys, "place", s, "--output", tmp_path / "o", words=words)
+
+
+def test_the_readme_limit_example_runs_as_documented(capsys):
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    refuse = ("vgt search studies/models/warren8.toml -u 2 --option population=200 "
+              "--limit population=100")
+    accept = refuse.replace("population=100", "population=200")
+    assert refuse in readme and accept in readme
+    refused(capsys, *refuse.split()[1:], words=("warren8.toml", "200 placements per generation",
+                                                "limit of 100", "--limit population=N"))
+    code, out, err = run(capsys, *accept.split()[1:], "--json")
+    assert code == 0 and len(json.loads(out)["links"]) == 2
+
+
+def test_the_study_format_example_with_its_limits_table_reads(tmp_path):
+    text = (ROOT / "studies" / "README.md").read_text(encoding="utf-8")
+    block = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    s = study_from_dict(tomllib.loads(block), ROOT / "studies" / "example.toml")
+    assert s.limits == Limits(configurations=200_000, population=100_000)
+    assert s.configurations.count == 3 * 3 * 2        # the grid of the example
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["direct", MODELS / "fig7.toml", "--set", "a1=0.9", "--tol", "-1"], ("--tol", "positive")),
+    (["inverse", MODELS / "fig7.toml", "--target", "P=2.7,2.1", "--tol", "nan"], ("--tol",)),
+    (["kinematics", MODELS / "fig7.toml", "--rate", "a1=1e308", "--accel", "a1=1e308"],
+     ("fig7.toml", "overflow", "rates are too large")),
+    (["search", WARREN, "-u", "2", "--n-jobs", "0"], ("--n-jobs", "0")),
+])
+def test_other_arguments_that_gave_nan_or_were_ignored_are_refused(capsys, argv, words):
+    refused(capsys, *argv, words=words)
+
+
+def test_an_exhaustive_search_over_its_own_limit_is_refused_when_the_study_is_read(tmp_path,
+                                                                                  capsys):
+    s = study(tmp_path, 'links = 3\nmethods = ["exhaustive"]\n[exhaustive]\nlimit = 1000\n')
+    refused(capsys, "place", s, "--output", tmp_path / "o",
+            words=(str(s), "exhaustive", "C(33, 3) = 5,456 placements exceeds the limit of 1,000"))
+    assert not (tmp_path / "o").exists()

@@ -10,6 +10,8 @@ did not converge and how far it got (the ConvergenceError of :mod:`vgtcore.posit
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from vgtcore.kinematics import solve_kinematics
@@ -64,7 +66,14 @@ def _print_rods(title: str, values: dict, unit: str) -> None:
             print(f"{r:<10}{v:18.9g}")
 
 
+def _tolerance(tol: float) -> float:
+    if not (math.isfinite(tol) and tol > 0):
+        raise UsageError(f"--tol: expected a positive number, got {tol:g}")
+    return tol
+
+
 def run_direct(args) -> None:
+    _tolerance(args.tol)
     model = load_model(args.model)
     res = solve_direct(model, _scalars(args.set, "--set"), tol=args.tol)
     if args.json:
@@ -77,6 +86,7 @@ def run_direct(args) -> None:
 
 
 def run_inverse(args) -> None:
+    _tolerance(args.tol)
     model = load_model(args.model)
     targets = parse_assignments(args.target, "--target", n_values=None)
     for node, xyz in targets.items():

@@ -92,6 +92,8 @@ def _limits(items) -> Limits:
 def run_search(args) -> None:
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.n_jobs is not None and (args.n_jobs == 0 or args.n_jobs < -1):
+        raise UsageError(f"--n-jobs: expected a positive integer or -1, got {args.n_jobs}")
     options = _options(args.option)
     method_options(args.method, options, prefix=f"--option {args.method}")   # checked first
     limits = _limits(args.limit)

@@ -102,7 +102,8 @@ def correct(statics, case: str, links, objective: str = "energy") -> CorrectionR
 
 
 def _initial_residual(statics, objective: str, delta, dofs, weights) -> float:
-    """V before any correction: ½ δᵀKδ (eq 22), ½ δ_cᵀ ξ δ_c (eqs 28-30) or Σ_e V^e (eq 17)."""
+    """V before any correction: ½ δᵀKδ (eq 22), ½ δ_cᵀ ξ δ_c (eqs 28-30) or Σ_e V^e
+    (eq 17)."""
     if objective == "energy":
         return statics.energy(delta)
     if objective == "points":

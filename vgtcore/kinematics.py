@@ -171,13 +171,17 @@ def solve_kinematics(model, rates: dict, accels: dict | None = None) -> Kinemati
     """Velocities (eq 35) and accelerations (eq 36) for actuator rates ``l̇`` and ``l̈``.
 
     ``rates`` / ``accels`` map actuator ids to m/s and m/s²; actuators not given are locked.
-    Raises KinematicsError for a redundant or over-constrained input set.
+    Raises KinematicsError for a redundant or over-constrained input set, or rates so large
+    that the motion overflows.
     """
     ldot = _rod_values(model, rates, "rate")
     ldd = _rod_values(model, accels, "acceleration")
     system = _RateSystem(model)
     xdot = system.solve(ldot, "actuator rates")
     xdd = system.solve(_accel_rhs(model, xdot, ldd), "actuator accelerations")
+    if not (np.isfinite(xdot).all() and np.isfinite(xdd).all()):
+        raise KinematicsError(f"{model.source}: the velocities or accelerations overflow "
+                              f"double precision: the actuator rates are too large")
     shape = (model.n_nodes, model.dim)
     return KinematicsResult(xdot.reshape(shape), xdd.reshape(shape), ldot, ldd)
 

@@ -137,6 +137,10 @@ def _json_digest(obj) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def _version_fault(version) -> str:
+    return f"format version {version!r}, this vgt reads {CHECKPOINT_VERSION}"
+
+
 def _expect_arrays(arrays: dict, expect: dict) -> str | None:
     """The first way ``arrays`` differ from ``expect`` ({name: (dtype, shape)}, None in a
     shape for any length), or None."""
@@ -223,7 +227,7 @@ class Checkpoint:
         if not isinstance(record, dict) or set(record) != {"checkpoint", "sha256", "data"}:
             return None, "not a vgt checkpoint file"
         if record["checkpoint"] != CHECKPOINT_VERSION:
-            return None, f"format version {record['checkpoint']!r}, this vgt reads {CHECKPOINT_VERSION}"
+            return None, _version_fault(record["checkpoint"])
         try:
             digest = _json_digest(record["data"])
         except ValueError:
@@ -250,7 +254,7 @@ class Checkpoint:
         if not isinstance(header, dict):
             return None, "not a vgt checkpoint file"
         if header.get("checkpoint") != CHECKPOINT_VERSION:
-            return None, f"format version {header.get('checkpoint')!r}, this vgt reads {CHECKPOINT_VERSION}"
+            return None, _version_fault(header.get("checkpoint"))
         if header.get("sha256") != _array_digest(arrays):
             return None, "its checksum does not match its content"
         fault = _expect_arrays(arrays, expect)

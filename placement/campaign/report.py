@@ -1,7 +1,7 @@
 """The plots of a campaign, drawn from its CSV files alone (``vgt report FOLDER``).
 
-Reads (:mod:`placement.campaign.results_reader`, every cell checked), in the output folder: ``placements.csv`` (one row per method and u; the row with
-``featured`` true is the placement the geometry plots show), ``scenarios.csv`` (β of each
+Reads, in the output folder (:mod:`placement.campaign.results_reader`: every cell
+checked): ``placements.csv`` (one row per method and u; the row with ``featured`` true is the placement the geometry plots show), ``scenarios.csv`` (β of each
 best placement in every scenario), ``history.csv`` (per generation), ``nodes.csv`` (the
 featured placement's worst configuration: coordinates, supports, displacements before and
 after the correction) and ``rods.csv`` (ends, kind, candidate and chosen flags). No model

@@ -25,7 +25,7 @@ from vgtcore.model import load_model
 from vgtcore.validation import Checker, show
 from vgtcore.reduced import ReducedPair
 
-from placement.errors import LimitError, StudyError
+from placement.errors import StudyError
 
 from placement.campaign.study import Configurations, LoadSet, Study
 from placement.parallel import BACKENDS
@@ -143,20 +143,15 @@ def _check_demands(v, methods, options: dict, links, n_candidates: int, M: int, 
                    storage: str, limits: Limits) -> None:
     """Every run of the study and its scenario set against the limits and the free memory,
     before any work (a :class:`LimitError` or :class:`PlacementError` naming the file)."""
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")               # the lazy note comes at precompute
-            choose_storage(storage, M, n_candidates, L, v.source)
-        for m in methods:
-            opts = method_options(m, {k: x for k, x in options[m].items()
-                                      if k not in CAMPAIGN_KEYS}, f"{v.source}: {m}", StudyError)
-            for u in links:
-                check_demand(m, METHODS[m].demand(opts, u, n_candidates, M, L), M * L, limits,
-                             STUDY_HINT)
-    except LimitError as exc:
-        if not str(exc).startswith(str(v.source)):
-            raise LimitError(f"{v.source}: {exc}") from None
-        raise
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")               # the lazy note comes at precompute
+        choose_storage(storage, M, n_candidates, L, v.source)
+    for m in methods:
+        opts = method_options(m, {k: x for k, x in options[m].items()
+                                  if k not in CAMPAIGN_KEYS}, f"{v.source}: {m}", StudyError)
+        for u in links:
+            demand = v.relay(m, METHODS[m].demand, opts, u, n_candidates, M, L)
+            check_demand(m, demand, M * L, limits, STUDY_HINT, str(v.source))
 
 
 def _methods(v, data: dict) -> tuple[list[str], dict[str, dict]]:
@@ -370,10 +365,7 @@ def _grid_axis(v, model, rid: str, values, where: str):
 def _check_count(v, number: int, what: str, limits: Limits) -> None:
     """``number`` configurations against ``limits.configurations`` (a LimitError naming the
     study file)."""
-    try:
-        check_count("configurations", number, what, limits, STUDY_HINT)
-    except LimitError as exc:
-        raise LimitError(f"{v.source}: configurations: {exc}") from None
+    check_count("configurations", number, what, limits, STUDY_HINT, f"{v.source}: configurations")
 
 
 def _snake(axes: list[list[float]]):

@@ -175,9 +175,12 @@ def check_limits(method_class: type[SearchMethod], problem: Problem, options,
     """Refuse a run of ``method_class`` with ``options`` on ``problem`` that asks for more
     than ``limits`` allow (:mod:`placement.search.limits`; default :class:`Limits`)."""
     sc = problem.scenarios
-    demand = method_class.demand(options, problem.u, sc.n_candidates, sc.n_configurations,
-                                 sc.n_loads)
-    check_demand(method_class.name, demand, sc.n_scenarios, limits or Limits(), hint)
+    try:
+        demand = method_class.demand(options, problem.u, sc.n_candidates, sc.n_configurations,
+                                     sc.n_loads)
+    except PlacementError as exc:                     # a method's own limit (exhaustive's)
+        raise type(exc)(f"{sc.source}: {exc}") from None
+    check_demand(method_class.name, demand, sc.n_scenarios, limits or Limits(), hint, sc.source)
 
 
 def run(method_class: type[SearchMethod], problem: Problem, options=None, seed=None,

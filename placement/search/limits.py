@@ -76,38 +76,39 @@ def human(n: float) -> str:
     return f"{int(n):,}" if n < 1e15 else f"{n:.3g}"
 
 
-def refuse(key: str, asked: str, limit: str, hint: str = LIBRARY_HINT):
+def refuse(key: str, asked: str, limit: str, hint: str = LIBRARY_HINT, source: str = ""):
     """Raise the :class:`LimitError` of limit ``key``: ``asked`` (what was asked, with its
-    number) is above ``limit`` (its value, written)."""
-    raise LimitError(f"{asked}, more than the limit of {limit} (raise it with "
-                     f"{hint.format(key=key)})")
+    number) is above ``limit`` (its value, written); ``source`` (a file) starts the line."""
+    raise LimitError(f"{source + ': ' if source else ''}{asked}, more than the limit of "
+                     f"{limit} (raise it with {hint.format(key=key)})")
 
 
-def check_count(key: str, number: int, what: str, limits: Limits, hint: str = LIBRARY_HINT):
+def check_count(key: str, number: int, what: str, limits: Limits, hint: str = LIBRARY_HINT,
+                source: str = "") -> None:
     """``number`` of ``what`` (e.g. "configurations") against limit ``key``."""
     limit = getattr(limits, key)
     if number > limit:
-        refuse(key, f"{human(number)} {what}", human(limit), hint)
+        refuse(key, f"{human(number)} {what}", human(limit), hint, source)
 
 
 def check_demand(name: str, demand: Demand, n_scenarios: int, limits: Limits,
-                 hint: str = LIBRARY_HINT) -> None:
+                 hint: str = LIBRARY_HINT, source: str = "") -> None:
     """A run of method ``name`` asking for ``demand`` on ``n_scenarios`` scenarios, against
     ``limits``: its counts, its evaluation budget (× the scenarios) and its memory."""
     for key, number in demand.counts.items():
         what = {"population": "placements per generation",
                 "samples": "random placements"}.get(key, key)
-        check_count(key, number, f"{what} ({name}.{key})", limits, hint)
+        check_count(key, number, f"{what} ({name}.{key})", limits, hint, source)
     if demand.evaluations is not None:
         total = demand.evaluations * n_scenarios
         if total > limits.evaluations:
             refuse("evaluations", f"{name} would evaluate up to {human(total)} placement × "
                    f"scenario pairs ({human(demand.evaluations)} placements × {n_scenarios} "
-                   f"scenarios)", human(limits.evaluations), hint)
+                   f"scenarios)", human(limits.evaluations), hint, source)
     size, what = demand.memory
     budget = limits.memory_bytes()
     if budget is not None and size > budget:
         limit = human_bytes(budget) + ("" if limits.memory is not None
                                        else " (half the free memory)")
         refuse("memory", f"{name} would hold {human_bytes(size)} in one array ({what})",
-               limit, hint)
+               limit, hint, source)

@@ -44,6 +44,15 @@ class ExhaustiveOptions:
         check_options(self, "exhaustive", PlacementError)
 
 
+def _check_total(c: int, u: int, limit: int) -> None:
+    """Refuse C(c, u) placements above ``limit`` (the option that raises it named)."""
+    total = math.comb(c, u)
+    if total > limit:
+        raise PlacementError(f"exhaustive search over C({c}, {u}) = {total:,} placements "
+                             f"exceeds the limit of {limit:,} (raise it with limit=..., or "
+                             f"use method 'bnb' or 'ga')")
+
+
 def _pairs(c: int) -> tuple[np.ndarray, np.ndarray]:
     """All pairs i < j < c in lexicographic order (n, 2) and ``start[a]``: first pair with i ≥ a."""
     i, j = np.triu_indices(c, k=1)
@@ -101,19 +110,19 @@ class Exhaustive(SearchMethod):
 
     @classmethod
     def demand(cls, options, u, n_candidates, n_configurations, n_loads) -> Demand:
-        """Every C(c, u) placement (the ``limit`` option refuses more on its own)."""
+        """Every C(c, u) placement; more than the ``limit`` option is refused here, so that a
+        study is refused before any work."""
+        _check_total(n_candidates, u, options.limit)
         return Demand(evaluations=math.comb(n_candidates, u))
 
     def __init__(self, problem, options=None, n_jobs=None):
         super().__init__(problem, options, n_jobs)
         c, u = problem.n_candidates, problem.u
         self.total = math.comb(c, u)
-        limit = self.options.limit
-        if self.total > limit:
-            raise PlacementError(f"{problem.scenarios.source}: exhaustive search over C({c}, "
-                                 f"{u}) = {self.total:,} placements exceeds the limit of "
-                                 f"{limit:,} (raise it with limit=..., or use method 'bnb' or "
-                                 f"'ga')")
+        try:
+            _check_total(c, u, self.options.limit)
+        except PlacementError as exc:
+            raise PlacementError(f"{problem.scenarios.source}: {exc}") from None
         self.blocks = _prefix_blocks(c, u, self.options.block)
         self.max_steps = -(-len(self.blocks) // GROUP)
 
