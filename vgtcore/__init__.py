@@ -7,8 +7,8 @@ The example models that the tests and benchmarks share are built by :mod:`vgtcor
 """
 
 from .correction import CorrectionResult, correct
-from .errors import (ConvergenceError, KinematicsError, ModelError, SingularStructureError,
-                     VGTError)
+from .errors import (ConvergenceError, KinematicsError, ModelError, NothingToCorrect,
+                     SingularStructureError, VGTError)
 from .influence import Influence, QuadraticForm
 from .kinematics import mobility, solve_kinematics
 from .model import (LoadCase, Model, ModelBuilder, PrecisionPoint, load_model,
@@ -21,6 +21,7 @@ from .statics import Statics
 
 __all__ = [
     "VGTError", "ModelError", "SingularStructureError", "ConvergenceError", "KinematicsError",
+    "NothingToCorrect",
     "Model", "LoadCase", "PrecisionPoint", "load_model", "model_from_arrays", "model_from_dict",
     "model_to_dict", "ModelBuilder", "write_model", "model_schema", "parse_combination",
     "Statics", "correct", "CorrectionResult", "Influence", "QuadraticForm",

@@ -128,6 +128,8 @@ def read_table(v: Checker, path: Path, where: str) -> dict:
         v.fail(where, f"cannot read {path} ({getattr(exc, 'strerror', None) or exc})")
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
         v.fail(where, f"{path} is not valid {path.suffix.lstrip('.').upper()}: {exc}")
+    except RecursionError:
+        v.fail(where, f"{path} holds values nested too deeply to read")
     if not isinstance(data, dict):
         v.fail(where, f"{path} must hold a table of keys")
     return data

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from placement import parallel
 from placement.campaign.configurations import solve_configurations
 from placement.campaign.exports import export_best
-from placement.campaign.outputs import INPUTS_DIR, copy_inputs, prepare_output
+from placement.campaign.outputs import INPUTS_DIR, copy_inputs, output_folder
 from placement.campaign.precompute import precompute
 from placement.campaign.report import draw_report
 from placement.campaign.searches import run_searches
@@ -82,24 +82,24 @@ def run_campaign(study, output=None, resume: bool = False, force: bool = False,
     backend = backend or study.backend
     hashes = input_digests(study)
     # absolute: workers in another working folder (dask) save GA states into it too
-    ckpt, resuming = prepare_output(out.absolute(), hashes, force=force, resume=resume)
-    if study.in_memory:          # built in code: its serialized form is what is hashed and kept
-        write_study(study, out / INPUTS_DIR / f"{study.name}.toml")
-    bar = Progress(quiet)
-    with parallel.backend(backend, scheduler):
-        configs = solve_configurations(study, ckpt, bar)
-        scenarios = precompute(study, configs, ckpt, n_jobs, bar)
-        results = run_searches(study, scenarios, ckpt, n_jobs, bar)
-    inputs = ({name: {"sha256": digest} for name, digest in hashes.items()} if study.in_memory
-              else copy_inputs(out, study.path, study.inputs))
-    summary = write_outputs(study, out, configs, scenarios, results,
-                            seconds=time.perf_counter() - started, resumed=resuming,
-                            inputs=inputs)
-    export_best(study, out, configs, scenarios, results,
-                study.export if export is None else tuple(export))
-    if plots:
-        draw_report(out)
-    ckpt.clear()
+    with output_folder(out.absolute(), hashes, force=force, resume=resume) as (ckpt, resuming):
+        if study.in_memory:      # built in code: its serialized form is what is hashed and kept
+            write_study(study, out / INPUTS_DIR / f"{study.name}.toml")
+        bar = Progress(quiet)
+        with parallel.backend(backend, scheduler):
+            configs = solve_configurations(study, ckpt, bar)
+            scenarios = precompute(study, configs, ckpt, n_jobs, bar)
+            results = run_searches(study, scenarios, ckpt, n_jobs, bar)
+        inputs = ({name: {"sha256": digest} for name, digest in hashes.items()}
+                  if study.in_memory else copy_inputs(out, study.path, study.inputs))
+        summary = write_outputs(study, out, configs, scenarios, results,
+                                seconds=time.perf_counter() - started, resumed=resuming,
+                                inputs=inputs)
+        export_best(study, out, configs, scenarios, results,
+                    study.export if export is None else tuple(export))
+        if plots:
+            draw_report(out)
+        ckpt.clear()
     return CampaignResult(study, out, scenarios, tuple(results), summary,
                           time.perf_counter() - started)
 

@@ -22,6 +22,8 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     cases = { tip_down = 1.0, tip_side = 0.5 }
     [ga]                                    # settings of each method, by its name
     population = 40
+    [limits]                                # raise a limit checked before any work
+    configurations = 200_000                # (placement.search.limits)
 
 This module holds the resolved study (:class:`Study`, :class:`LoadSet`,
 :class:`Configurations`); :mod:`placement.campaign.study_reader` reads and validates the
@@ -35,6 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from placement.search.limits import Limits
 
 
 @dataclass(frozen=True)
@@ -106,6 +110,7 @@ class Study:
     max_per_component: int | dict | None = None
     robust: str = "none"
     monte_carlo: dict = field(default_factory=lambda: {"samples": 2000, "quantile": 0.95})
+    limits: Limits = field(default_factory=Limits)
     inputs: tuple[Path, ...] = field(default=())
     export: tuple[str, ...] = ()
     document: dict = field(default_factory=dict, repr=False)

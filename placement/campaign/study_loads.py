@@ -25,6 +25,7 @@ import numpy as np
 from vgtcore.model import parse_combination
 from vgtcore.model.rod_values import read_rod_values
 from vgtcore.model.types import LoadCase
+from vgtcore.initial_residual import load_set_vector
 from vgtcore.validation import show
 
 from placement.campaign.study import LoadSet
@@ -39,11 +40,13 @@ def read_loads(v, spec, model):
     if spec is None:
         if not model.loads:
             v.fail("loads", f"{model.source} has no load cases: give load sets")
+        for c in model.load_names:                        # every case of the model, each one
+            v.relay("loads", load_set_vector, model, c, {c: 1.0})
         return tuple(LoadSet(c, {c: 1.0}) for c in model.load_names), model
     items = v.list(spec, "loads")
     if not items:
         v.fail("loads", "give at least one load set")
-    out, added = [], []
+    out, added, wheres = [], [], []
     for k, item in enumerate(items):
         where = f"loads[{k}]"
         if isinstance(item, dict) and item.get("kind") == "random":
@@ -58,8 +61,11 @@ def read_loads(v, spec, model):
         if any(s.name == name for s in out):
             v.fail(where, f"load set {show(name)} given twice")
         out.append(LoadSet(name, cases))
+        wheres.append(where)
     if added:
         model = replace(model, loads=model.loads + tuple(added))
+    for where, load_set in zip(wheres, out):  # not zero, has variance, reaches free DOFs
+        v.relay(where, load_set_vector, model, load_set.name, load_set.cases)
     return tuple(out), model
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +34,9 @@ from placement.parallel import BACKENDS
 from placement.search.failures import ROBUSTNESS
 from placement.search.objective import AGGREGATES
 from placement.search.options import parse_options
-from placement.search.registry import METHODS
-from placement.search.scenarios import STORAGES
+from placement.search.limits import LIMIT_KEYS, Limits, check_count, check_demand
+from placement.search.registry import METHODS, method_options
+from placement.search.scenarios import STORAGES, choose_storage
 
 from vgtcore.model import ROD_KINDS
 
@@ -45,11 +47,13 @@ CAMPAIGN_KEYS = {"checkpoint_every": 1, "seed": 0}
 TOP_KEYS = {"$schema", "name", "description", "model", "reduced", "links", "objective",
             "aggregate", "methods", "seed", "n_jobs", "backend", "storage", "output",
             "candidates", "configurations", "loads", "reference", "max_per_component",
-            "export", "robust", "monte_carlo", *METHODS}
+            "export", "robust", "monte_carlo", "limits", *METHODS}
 #: the ways to give configurations (exactly one in a [configurations] table)
 CONFIG_KINDS = ("files", "grid", "sequence", "trajectory")
 #: method options for which a study writes 0 to mean "none" (``stall = 0``: never stop)
 ZERO_IS_NONE = ("stall",)
+#: how a study raises a limit (:mod:`placement.search.limits`)
+STUDY_HINT = "limits.{key} in the study file"
 
 
 
@@ -62,6 +66,8 @@ def load_study(path) -> Study:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise StudyError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise StudyError(f"{path}: values nested too deeply to read") from None
     return study_from_dict(data, path)
 
 
@@ -112,18 +118,22 @@ def study_from_dict(data: dict, path, models: dict | None = None,
 
     reference = _reference(v, data.get("reference"), model, candidates)
     quota = _quota(v, data.get("max_per_component"), model)
-    configs, files = _configurations(v, data.get("configurations"), model, reduced, base)
+    limits = _limits(v, data.get("limits", {}))
+    configs, files = _configurations(v, data.get("configurations"), model, reduced, base,
+                                     limits)
     inputs += files
     loads, model = read_loads(v, data.get("loads"), model)
     monte_carlo = read_monte_carlo(v, data.get("monte_carlo"))
     export = _export(v, data.get("export", []))
+    _check_demands(v, methods, options, links, candidates.size, configs.count, len(loads),
+                   storage, limits)
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
                  options=options, seed=seed, n_jobs=n_jobs, backend=backend, storage=storage,
                  output=output,
                  candidates=candidates, configurations=configs, loads=loads,
-                 reference=reference, max_per_component=quota, robust=robust,
+                 reference=reference, max_per_component=quota, robust=robust, limits=limits,
                  monte_carlo=monte_carlo, inputs=tuple(dict.fromkeys(inputs)), export=export,
                  document=copy.deepcopy(data), in_memory=in_memory)
 
@@ -164,6 +174,34 @@ def _export(v, spec) -> tuple[str, ...]:
     if len(set(items)) != len(items):
         v.fail("export", "a form is named twice")
     return tuple(items)
+
+
+def _limits(v, spec) -> Limits:
+    """The ``[limits]`` table: each a positive integer (``memory`` in bytes, a number)."""
+    v.table(spec, "limits")
+    v.keys(spec, set(LIMIT_KEYS), "limits")
+    values = {}
+    for key, value in spec.items():
+        if key == "memory":
+            values[key] = int(v.number(value, "limits.memory", lower=1))
+        else:
+            values[key] = v.integer(value, f"limits.{key}", lower=1)
+    return Limits(**values)
+
+
+def _check_demands(v, methods, options: dict, links, n_candidates: int, M: int, L: int,
+                   storage: str, limits: Limits) -> None:
+    """Every run of the study and its scenario set against the limits and the free memory,
+    before any work (a :class:`LimitError` or :class:`PlacementError` naming the file)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")               # the lazy note comes at precompute
+        choose_storage(storage, M, n_candidates, L, v.source)
+    for m in methods:
+        opts = method_options(m, {k: x for k, x in options[m].items()
+                                  if k not in CAMPAIGN_KEYS}, f"{v.source}: {m}", StudyError)
+        for u in links:
+            demand = v.relay(m, METHODS[m].demand, opts, u, n_candidates, M, L)
+            check_demand(m, demand, M * L, limits, STUDY_HINT, str(v.source))
 
 
 def _methods(v, data: dict) -> tuple[list[str], dict[str, dict]]:
@@ -287,7 +325,8 @@ def _quota(v, spec, model):
     return v.integer(spec, "max_per_component", lower=0)
 
 
-def _configurations(v, spec, model, reduced, base) -> tuple[Configurations, list[Path]]:
+def _configurations(v, spec, model, reduced, base,
+                    limits: Limits) -> tuple[Configurations, list[Path]]:
     if spec is None:
         return Configurations("model"), []
     where = "configurations"
@@ -303,6 +342,7 @@ def _configurations(v, spec, model, reduced, base) -> tuple[Configurations, list
         items = v.list(spec["files"], f"{where}.files")
         if not items:
             v.fail(f"{where}.files", "give at least one node-coordinate file")
+        _check_count(v, len(items), "node-coordinate files", limits)
         paths = [v.path(p, f"{where}.files[{k}]", base) for k, p in enumerate(items)]
         coords, sources = [], []
         for k, (p, item) in enumerate(zip(paths, items)):
@@ -312,15 +352,17 @@ def _configurations(v, spec, model, reduced, base) -> tuple[Configurations, list
         return Configurations("files", files=tuple(paths), coordinates=tuple(coords),
                               sources=tuple(sources)), paths
     if kind == "grid":
-        return Configurations("grid", settings=_grid(v, spec["grid"], solver)), []
+        return Configurations("grid", settings=_grid(v, spec["grid"], solver, limits)), []
     if kind == "sequence":
         items = v.list(spec["sequence"], f"{where}.sequence")
         if not items:
             v.fail(f"{where}.sequence", "give at least one setting")
+        _check_count(v, len(items), "settings in the sequence", limits)
         settings = tuple(_setting(v, s, solver, f"{where}.sequence[{k}]")
                          for k, s in enumerate(items))
         return Configurations("sequence", settings=settings), []
     targets, files = _trajectory(v, spec["trajectory"], solver, base)
+    _check_count(v, len(targets), "points in the trajectory", limits)
     return Configurations("trajectory", targets=targets), files
 
 
@@ -343,32 +385,46 @@ def _length(v, model, i: int, value, where: str) -> float:
     return x
 
 
-def _grid(v, spec, model) -> tuple[dict, ...]:
-    """Cartesian product of per-actuator values, in boustrophedon order (one step apart)."""
+def _grid(v, spec, model, limits: Limits) -> tuple[dict, ...]:
+    """Cartesian product of per-actuator values, in boustrophedon order (one step apart);
+    its size is checked against ``limits.configurations`` before any value is made."""
     where = "configurations.grid"
     v.table(spec, where)
     if not spec:
         v.fail(where, "give the values of at least one actuator")
-    axes = {}
-    for rid, values in spec.items():
-        w = f"{where}.{rid}"
-        i = _actuator(v, model, rid, w)
-        if isinstance(values, dict):
-            v.keys(values, {"steps", "from", "to"}, w)
-            steps = v.integer(values.get("steps"), f"{w}.steps", lower=1)
-            lo, hi = model.min_length[i], model.max_length[i]
-            if ("from" not in values or "to" not in values) and not (
-                    math.isfinite(lo) and math.isfinite(hi)):
-                v.fail(w, f"actuator {show(rid)} has no stroke bounds: give from and to")
-            a = _length(v, model, i, values.get("from", lo), f"{w}.from")
-            b = _length(v, model, i, values.get("to", hi), f"{w}.to")
-            axes[rid] = np.linspace(a, b, steps).tolist() if steps > 1 else [0.5 * (a + b)]
-        else:
-            values = v.list(values, w)
-            if not values:
-                v.fail(w, "give at least one length")
-            axes[rid] = [_length(v, model, i, x, f"{w}[{k}]") for k, x in enumerate(values)]
-    return tuple(dict(zip(axes, combo)) for combo in _snake(list(axes.values())))
+    axes = {rid: _grid_axis(v, model, rid, values, f"{where}.{rid}")
+            for rid, values in spec.items()}
+    counts = [n for n, _ in axes.values()]
+    _check_count(v, math.prod(counts), "configurations in the grid ("
+                 + " × ".join(f"{n:,}" for n in counts) + ")", limits)
+    values = [make() for _, make in axes.values()]
+    return tuple(dict(zip(axes, combo)) for combo in _snake(values))
+
+
+def _grid_axis(v, model, rid: str, values, where: str):
+    """(number of lengths, a function that makes them) of one actuator of a grid."""
+    i = _actuator(v, model, rid, where)
+    if isinstance(values, dict):
+        v.keys(values, {"steps", "from", "to"}, where)
+        steps = v.integer(values.get("steps"), f"{where}.steps", lower=1)
+        lo, hi = model.min_length[i], model.max_length[i]
+        if ("from" not in values or "to" not in values) and not (
+                math.isfinite(lo) and math.isfinite(hi)):
+            v.fail(where, f"actuator {show(rid)} has no stroke bounds: give from and to")
+        a = _length(v, model, i, values.get("from", lo), f"{where}.from")
+        b = _length(v, model, i, values.get("to", hi), f"{where}.to")
+        return steps, lambda: np.linspace(a, b, steps).tolist() if steps > 1 else [0.5 * (a + b)]
+    values = v.list(values, where)
+    if not values:
+        v.fail(where, "give at least one length")
+    lengths = [_length(v, model, i, x, f"{where}[{k}]") for k, x in enumerate(values)]
+    return len(lengths), lambda: lengths
+
+
+def _check_count(v, number: int, what: str, limits: Limits) -> None:
+    """``number`` configurations against ``limits.configurations`` (a LimitError naming the
+    study file)."""
+    check_count("configurations", number, what, limits, STUDY_HINT, f"{v.source}: configurations")
 
 
 def _snake(axes: list[list[float]]):
@@ -406,19 +462,34 @@ def _trajectory(v, spec, model, base) -> tuple[tuple[dict, ...], list[Path]]:
     path = v.path(spec["file"], f"{where}.file", base)
     inner = Checker(path, StudyError)
     if path.suffix.lower() == ".csv":
-        axes = list("xyz"[:model.dim])
-        try:
-            frame = pd.read_csv(path)
-        except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-            v.fail(f"{where}.file", f"cannot read {path} as CSV ({exc})")
-        missing = [a for a in axes if a not in frame.columns]
-        if missing:
-            inner.fail("", f"column {show(missing[0])} is missing (need {', '.join(axes)})")
-        return _targets(inner, node, frame[axes].to_numpy(float).tolist(), model.dim,
-                        "rows"), [path]
+        return _targets(inner, node, _csv_points(v, inner, path, model.dim, f"{where}.file"),
+                        model.dim, "rows"), [path]
     data = read_table(v, path, f"{where}.file")
     inner.keys(data, {"name", "description", "points"}, "")
     return _targets(inner, node, data.get("points"), model.dim, "points"), [path]
+
+
+def _csv_points(v, inner, path: Path, dim: int, where: str) -> list[list[float]]:
+    """The points of a trajectory CSV file (columns x, y(, z)): every cell a finite number."""
+    axes = list("xyz"[:dim])
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        v.fail(where, f"cannot read {path} as CSV ({' '.join(str(exc).split())})")
+    missing = [a for a in axes if a not in frame.columns]
+    if missing:
+        inner.fail("", f"column {show(missing[0])} is missing (need {', '.join(axes)})")
+    points = []
+    for k, row in enumerate(frame[axes].itertuples(index=False)):
+        point = []
+        for axis, text in zip(axes, row):
+            at = f"line {k + 2}, column {axis}"
+            try:
+                point.append(inner.number(float(text), at))
+            except ValueError:
+                inner.fail(at, f"expected a number, got {show(text)}")
+        points.append(point)
+    return points
 
 
 def _targets(v, node: str, points, dim: int, where: str) -> tuple[dict, ...]:

@@ -45,6 +45,8 @@ from threadpoolctl import threadpool_limits
 from vgtcore.correction import OBJECTIVES
 from vgtcore.errors import ModelError, VGTError
 from vgtcore.influence import Influence, QuadraticForm
+from vgtcore.errors import NothingToCorrect
+from vgtcore.initial_residual import check_initial_residual, load_set_vector
 from vgtcore.load_columns import load_columns
 from vgtcore.model import Model
 from vgtcore.random_errors import principal_columns
@@ -308,13 +310,36 @@ def _is_case_list(spec) -> bool:
     return isinstance(spec, (list, tuple)) and len(spec) > 0 and all(isinstance(s, str) for s in spec)
 
 
-def _columns(model: Model, spec) -> tuple[np.ndarray, np.ndarray]:
+def _columns(model: Model, name: str, spec) -> tuple[np.ndarray, np.ndarray]:
     """(mean load (N,), error columns (N, r)) of a load-set spec at this configuration
-    (self-weight and initial strains recomputed at its geometry, :mod:`vgtcore.load_columns`)."""
+    (self-weight and initial strains recomputed at its geometry, :mod:`vgtcore.load_columns`);
+    sets that leave nothing to correct (cases that cancel, a random part without variance,
+    no force on a free DOF) are refused (:func:`vgtcore.initial_residual.load_set_vector`)."""
     if not isinstance(spec, dict):
         return spec, np.zeros((spec.size, 0))
+    mean = load_set_vector(model, name, spec)
     cols = load_columns(model, spec)
-    return cols.mean, cols.error_forces(model)
+    return mean, cols.error_forces(model)
+
+
+def _check_pooled(model: Model, objective: str, names, influence, twoV: np.ndarray,
+                  sets: np.ndarray, firsts) -> None:
+    """A load set pooled from columns (random errors) leaves something to correct: its E[2V]
+    is finite and positive; a fixed set among them has the checks of a single load
+    (:func:`vgtcore.initial_residual.check_initial_residual`)."""
+    dofs = model.precision_dofs()[0] if objective == "points" else None
+    for name, total, (first, width) in zip(names, sets, firsts):
+        if width == 0:
+            check_initial_residual(model, objective, [name], influence.F[:, first:first + 1],
+                                   influence.delta[:, first:first + 1],
+                                   twoV[first:first + 1], dofs)
+        elif not np.isfinite(total):
+            raise NothingToCorrect(f"{model.source}: load set {name!r}: its expected initial "
+                                   f"residual overflows (E[2V] = {total}): check the model's "
+                                   f"units")
+        elif not total > 0:
+            raise NothingToCorrect(f"{model.source}: load set {name!r}: its expected initial "
+                                   f"residual is zero (E[2V] = {total:.3g}): nothing to correct")
 
 
 def column_layout(model: Model, loads: dict, objective: str) -> tuple[int, ...]:
@@ -336,29 +361,32 @@ def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: 
     compressed to ``layout[l]`` (:func:`column_layout`)."""
     try:
         statics = Statics(model)
-        parts = [_columns(model, spec) for spec in loads.values()]
+        parts = [_columns(model, l, spec) for l, spec in loads.items()]
         forces = {}
         for l, (mean, errors) in zip(loads, parts):
             forces[l] = mean
             forces.update({f"{l}#{j}": errors[:, j] for j in range(errors.shape[1])})
-        influence = Influence(statics, candidates, forces)
+        pooled = any(errors.shape[1] for _, errors in parts)
+        influence = Influence(statics, candidates, forces, check=not pooled)
         if lazy:
             Phi = diagonal = diagonal_blocks(influence.columns(objective))
             g, twoV = influence.load_terms(objective, diagonal)
         else:
             form = influence.form(objective)
             Phi, g, twoV = form.Phi, form.g, form.twoV
+        if not pooled:
+            return Phi, g, twoV
+        blocks, sets, first, firsts = [], np.empty(len(parts)), 0, []
+        for l, ((_, errors), width) in enumerate(zip(parts, layout)):
+            J = np.arange(first + 1, first + 1 + errors.shape[1])
+            kept, total = principal_columns(g[J], influence.load_gram(objective, J), width)
+            blocks += [g[first:first + 1], kept]
+            sets[l] = twoV[first] + total
+            firsts.append((first, J.size))
+            first = J[-1] + 1 if J.size else first + 1
+        _check_pooled(model, objective, tuple(loads), influence, twoV, sets, firsts)
     except VGTError as exc:
         raise type(exc)(f"configuration {name!r}: {exc}") from None
-    if not any(layout):
-        return Phi, g, twoV
-    blocks, sets, first = [], np.empty(len(parts)), 0
-    for l, ((_, errors), width) in enumerate(zip(parts, layout)):
-        J = np.arange(first + 1, first + 1 + errors.shape[1])
-        kept, total = principal_columns(g[J], influence.load_gram(objective, J), width)
-        blocks += [g[first:first + 1], kept]
-        sets[l] = twoV[first] + total
-        first = J[-1] + 1 if J.size else first + 1
     return Phi, np.concatenate(blocks), sets
 
 
@@ -429,7 +457,9 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     ``cache_bytes``: a lazy set's block cache (default: a quarter of the free memory, see
     :class:`~placement.search.lazy.LazyPhi`).
     A configuration whose K is singular raises
-    :class:`~vgtcore.errors.SingularStructureError` naming it.
+    :class:`~vgtcore.errors.SingularStructureError` naming it; a scenario that leaves
+    nothing to correct (a load set whose cases cancel, no force on a free DOF, precision
+    points that do not move) :class:`~vgtcore.errors.NothingToCorrect` naming it.
     """
     if objective not in OBJECTIVES:
         raise ModelError(f"unknown objective {objective!r} (use {', '.join(OBJECTIVES)})")

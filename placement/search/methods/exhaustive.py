@@ -18,6 +18,7 @@ import numpy as np
 from placement.errors import PlacementError
 from placement.parallel import parallel_map
 from placement.search.driver import SearchMethod
+from placement.search.limits import Demand
 from placement.search.options import check_options, option
 from placement.search.problem import Problem
 from placement.search.state import RunState
@@ -40,6 +41,15 @@ class ExhaustiveOptions:
 
     def __post_init__(self):
         check_options(self, "exhaustive", PlacementError)
+
+
+def _check_total(c: int, u: int, limit: int) -> None:
+    """Refuse C(c, u) placements above ``limit`` (the option that raises it named)."""
+    total = math.comb(c, u)
+    if total > limit:
+        raise PlacementError(f"exhaustive search over C({c}, {u}) = {total:,} placements "
+                             f"exceeds the limit of {limit:,} (raise it with limit=..., or "
+                             f"use method 'bnb' or 'ga')")
 
 
 def _pairs(c: int) -> tuple[np.ndarray, np.ndarray]:
@@ -97,16 +107,21 @@ class Exhaustive(SearchMethod):
     name = "exhaustive"
     Options = ExhaustiveOptions
 
+    @classmethod
+    def demand(cls, options, u, n_candidates, n_configurations, n_loads) -> Demand:
+        """Every C(c, u) placement; more than the ``limit`` option is refused here, so that a
+        study is refused before any work."""
+        _check_total(n_candidates, u, options.limit)
+        return Demand(evaluations=math.comb(n_candidates, u))
+
     def __init__(self, problem, options=None, n_jobs=None):
         super().__init__(problem, options, n_jobs)
         c, u = problem.n_candidates, problem.u
         self.total = math.comb(c, u)
-        limit = self.options.limit
-        if self.total > limit:
-            raise PlacementError(f"{problem.scenarios.source}: exhaustive search over C({c}, "
-                                 f"{u}) = {self.total:,} placements exceeds the limit of "
-                                 f"{limit:,} (raise it with limit=..., or use method 'bnb' or "
-                                 f"'ga')")
+        try:
+            _check_total(c, u, self.options.limit)
+        except PlacementError as exc:
+            raise PlacementError(f"{problem.scenarios.source}: {exc}") from None
         self.blocks = _prefix_blocks(c, u, self.options.block)
         self.max_steps = -(-len(self.blocks) // GROUP)
 
