@@ -377,11 +377,11 @@ def test_the_readme_limit_example_runs_as_documented(capsys):
 
 
 def test_the_study_format_example_with_its_limits_table_reads(tmp_path):
-    text = (ROOT / "studies" / "README.md").read_text(encoding="utf-8")
+    text = (ROOT / "docs" / "study-format.md").read_text(encoding="utf-8")
     block = text.split("```toml\n", 1)[1].split("```", 1)[0]
     s = study_from_dict(tomllib.loads(block), ROOT / "studies" / "example.toml")
     assert s.limits == Limits(configurations=200_000, population=100_000)
-    assert s.configurations.count == 3 * 3 * 2        # the grid of the example
+    assert s.configurations.count == 2 * 2 * 2        # the grid of the example
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -84,7 +84,7 @@ def correct(statics, case: str, links, objective: str = "energy") -> CorrectionR
     if len(set(links)) != len(links):
         raise ModelError(f"{model.source}: an active link is named twice in {', '.join(links)}")
     S = model.rod_indices(links)
-    F = model.load_vector(case)
+    F = model.case_vector(case)          # a case name, a combination text or {case: factor}
     check_reaches_free_dofs(model, case, F)
     delta = statics.solve(F)
     dofs, weights = model.precision_dofs()
