@@ -17,6 +17,7 @@ import pandas as pd
 import psutil
 import pytest
 
+import placement.campaign.runner as runner
 from placement.campaign.runner import run_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,20 +82,36 @@ def ended_interrupted(proc, code: int) -> None:
     assert proc.returncode == code and err == "vgt: interrupted\n", (proc.returncode, err)
 
 
+def handles_sigterm(pid: int) -> bool:
+    """Whether process ``pid`` catches SIGTERM: vgt's start-up handler is in place (Python
+    installs none of its own for SIGTERM)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    caught = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+
+
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-@pytest.mark.parametrize("delay", [0.05, 0.4])
+@pytest.mark.parametrize("delay", [0.0, 0.3])
 def test_a_signal_during_start_up_is_one_line(tmp_path, sig, code, delay):
+    """From the moment vgt's first module runs (before it, in Python's own start-up, the
+    signal gets Python's default treatment) while numpy, scipy ... load."""
     study = write_study(tmp_path, 5)
     proc = start(study, tmp_path / "out")
-    time.sleep(delay)                                     # the modules are still loading
+    wait_for(lambda: handles_sigterm(proc.pid), proc, timeout=30)
+    time.sleep(delay)
     os.killpg(proc.pid, sig)
     ended_interrupted(proc, code)
+    assert not (tmp_path / "out").exists()                # nothing was started
 
 
-def test_ctrl_c_while_the_workers_start_kills_them_and_the_run_resumes(tmp_path):
-    study = write_study(tmp_path, 40)
+def test_ctrl_c_while_the_workers_start_kills_them_and_the_run_resumes(tmp_path, monkeypatch):
+    study = write_study(tmp_path, 12)
     ref = tmp_path / "ref"
-    run_campaign(study, output=ref, quiet=True)
+    monkeypatch.setattr(runner, "draw_report", lambda out: [])      # the tables are compared
+    run_campaign(study, output=ref, quiet=True, n_jobs=1)           # the same numbers as 2
     out = tmp_path / "out"
     proc = start(study, out)
     wait_for(lambda: len(workers(proc)) >= 2, proc)       # loky's tracker and first worker
@@ -104,7 +121,8 @@ def test_ctrl_c_while_the_workers_start_kills_them_and_the_run_resumes(tmp_path)
     assert all_gone(children)
     assert (out / ".checkpoint" / "study.json").is_file() and not (out / ".lock").exists()
     done = subprocess.run([sys.executable, "-m", "vgtcli", "place", str(study), "--output",
-                           str(out), "--resume", "--quiet"], capture_output=True, text=True)
+                           str(out), "--resume", "--quiet", "--n-jobs", "1"],
+                          capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     for name in ("placements.csv", "history.csv", "scenarios.csv"):
         a, b = pd.read_csv(ref / name), pd.read_csv(out / name)

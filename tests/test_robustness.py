@@ -16,6 +16,7 @@ from vgtcore import (ModelError, NothingToCorrect, Statics, load_model, model_fr
                      model_to_dict)
 from vgtcore.correction import correct
 from vgtcore.initial_residual import load_set_vector
+import placement.campaign.runner as runner
 from placement.campaign import study_from_dict
 from placement.errors import LimitError
 from placement.search import Problem, build_scenarios, search
@@ -124,7 +125,11 @@ def results(tmp_path_factory):
     folder = tmp_path_factory.mktemp("results")
     s = write(folder, "s.toml", f'model = "{WARREN.as_posix()}"\nlinks = 2\n'
               f'objective = "points"\nmethods = ["exhaustive"]\nloads = ["F1+F2"]\n')
-    assert main(["place", str(s), "--output", str(folder / "out"), "--quiet"]) == 0
+    draw, runner.draw_report = runner.draw_report, lambda out: []  # vgt report draws them
+    try:
+        assert main(["place", str(s), "--output", str(folder / "out"), "--quiet"]) == 0
+    finally:
+        runner.draw_report = draw
     return folder / "out"
 
 
@@ -289,8 +294,7 @@ model = "{(MODELS / 'vgt4.toml').as_posix()}"
 reduced = "{(MODELS / 'vgt4_reduced.toml').as_posix()}"
 methods = ["greedy"]
 [configurations]
-grid = {{ a1 = {{ steps = 178 }}, a2 = {{ steps = 178 }}, a3 = {{ steps = 178 }},
-         a4 = {{ steps = 178 }} }}
+grid = {{ {", ".join(f"a{k} = {{ steps = 178 }}" for k in range(1, 5))} }}
 """
 
 
@@ -329,7 +333,8 @@ def test_a_trillion_random_samples_are_refused_in_a_study_and_on_the_command_lin
      ("ga would hold 10.6 kB in one array", "20 × 33", "limit of 1.0 kB")),
 ])
 def test_each_limit_refuses_with_the_number_and_a_raised_limit_runs(tmp_path, capsys, limit,
-                                                                  table, words):
+                                                                  table, words, monkeypatch):
+    monkeypatch.setattr(runner, "draw_report", lambda out: [])     # the tables are enough
     method = "random" if "random" in table else "ga"
     body = f'links = 2\nmethods = ["{method}"]\n{table}\n'
     s = study(tmp_path, body + f"[limits]\n{limit}\n")
@@ -402,3 +407,11 @@ def test_an_exhaustive_search_over_its_own_limit_is_refused_when_the_study_is_re
     refused(capsys, "place", s, "--output", tmp_path / "o",
             words=(str(s), "exhaustive", "C(33, 3) = 5,456 placements exceeds the limit of 1,000"))
     assert not (tmp_path / "o").exists()
+
+
+def test_an_allocation_that_fails_anyway_is_one_line(capsys, monkeypatch):
+    def huge(path):
+        raise MemoryError("Unable to allocate 2.40 TiB for an array with shape "
+                          "(10000000000, 33) and data type float64")
+    monkeypatch.setattr("vgtcli.mechanics.load_model", huge)
+    refused(capsys, "check", WARREN, words=("out of memory (Unable to allocate 2.40 TiB",))
