@@ -180,4 +180,4 @@ def test_a_trajectory_target_out_of_reach_is_named_or_skipped(tmp_path, capsys):
     table = pd.read_csv(tmp_path / "b" / "configurations.csv")
     assert list(table["status"]) == ["ok", "unreachable", "ok"]
     assert list(table["configuration"].fillna("")) == ["m1", "", "m2"]
-    assert table.loc[1, "target_P_x"] == 6.0 and table.loc[1, "reason"]
+    assert table.loc[1, "target_P_x_m"] == 6.0 and table.loc[1, "reason"]

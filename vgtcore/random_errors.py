@@ -172,7 +172,8 @@ def dominant_realization(statics, cases: dict, objective: str = "energy") -> np.
     if not cols.random:
         return cols.mean
     errors = cols.error_forces(model)
-    influence = Influence(statics, loads={f"e{j}": errors[:, j] for j in range(cols.n_errors)})
+    influence = Influence(statics, loads={f"e{j}": errors[:, j] for j in range(cols.n_errors)},
+                          check=False)
     lam, V = la.eigh(influence.load_gram(objective, np.arange(cols.n_errors)))
     return cols.mean + errors @ V[:, -1]
 

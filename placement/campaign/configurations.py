@@ -60,11 +60,11 @@ class SolvedConfigurations:
 
 
 def solve_configurations(study: Study, ckpt, bar) -> SolvedConfigurations:
-    if ckpt.has("configurations", "npz"):
-        data = ckpt.load_npz("configurations")
-        table = typed(pd.DataFrame(ckpt.load_json("configurations")))
-        names = tuple(table.loc[table["status"] == SOLVED, "configuration"])
-        return SolvedConfigurations(names, data["coords"], table, data["solver_coords"])
+    """The configurations of the study: from the checkpoint when it holds them (both files
+    intact and of the study's shape), else solved, probed and saved."""
+    saved = _saved(study, ckpt)
+    if saved is not None:
+        return saved
     spec, model = study.configurations, study.model
     if spec.kind == "model":
         solved, rows = [model.coords], [{"source": "model"}]
@@ -205,3 +205,31 @@ def _refusal(study: Study, configs: SolvedConfigurations) -> str:
     kind = "targets" if spec.kind == "trajectory" else "settings"
     return (f"{study.path}: configurations: {len(parts)} of {len(configs.table)} {kind} "
             f"cannot be assembled: {'; '.join(parts)} (unreachable = \"skip\" drops them)")
+
+
+def _saved(study: Study, ckpt) -> SolvedConfigurations | None:
+    """The checkpoint's configurations, or None when it has none (or a damaged file): a
+    table of one row per setting with its status, and the coordinates of the solved ones."""
+    count, model, solver = study.configurations.count, study.model, study.solver_model
+
+    def check(table):
+        if not (isinstance(table, dict) and isinstance(table.get("configuration"), list)
+                and len(table["configuration"]) == count
+                and isinstance(table.get("status"), list)
+                and set(table["status"]) <= {SOLVED, UNREACHABLE}
+                and all(isinstance(v, list) and len(v) == count for v in table.values())):
+            return f"it is not the table of the study's {count} configurations"
+        return None
+    if not ckpt.has("configurations", "npz"):
+        return None
+    table = ckpt.recall_json("configurations", check)
+    if table is None:
+        return None
+    table = typed(pd.DataFrame(table))
+    names = tuple(table.loc[table["status"] == SOLVED, "configuration"])
+    data = ckpt.recall_npz("configurations", {
+        "coords": ("f8", (len(names), model.n_nodes, model.dim)),
+        "solver_coords": ("f8", (len(names), solver.n_nodes, solver.dim))})
+    if data is None:
+        return None
+    return SolvedConfigurations(names, data["coords"], table, data["solver_coords"])

@@ -1,11 +1,13 @@
 """The plots of a campaign, drawn from its CSV files alone (``vgt report FOLDER``).
 
-Reads, in the output folder: ``placements.csv`` (one row per method and u; the row with
-``featured`` true is the placement the geometry plots show), ``scenarios.csv`` (β of each
-result in every scenario), ``history.csv`` (the search paths), ``nodes.csv`` (the featured
-placement's worst configuration: coordinates, supports, displacements before and after the
-correction) and ``rods.csv`` (ends, kind, candidate and chosen flags). No model file is
-needed: the units are read from the column names (``x_m``, :mod:`placement.campaign.columns`).
+Reads, in the output folder (through :mod:`placement.campaign.results_folder`, every cell of
+the columns read checked by :mod:`placement.campaign.results_reader`): ``placements.csv``
+(one row per method and u; the row with ``featured`` true is the placement the geometry plots
+show), ``scenarios.csv`` (β of each result in every scenario), ``history.csv`` (the search
+paths), ``nodes.csv`` (the featured placement's worst configuration: coordinates, supports,
+displacements before and after the correction) and ``rods.csv`` (ends, kind, candidate and
+chosen flags). No model file is needed: the units are read from the column names (``x_m``,
+:mod:`placement.campaign.columns`).
 Writes (matplotlib, PNG, atomically), then the HTML page (:mod:`placement.campaign.html_report`):
 
 * ``truss.png`` — the truss at its worst configuration, candidate and chosen links drawn;

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from placement.campaign.columns import beta_label, read_links
+from placement.campaign.results_reader import check_table
 from placement.campaign.truss_views import TrussShape
 from placement.errors import ReportError
 
@@ -34,11 +35,14 @@ def read_table(folder: Path, name: str, cols=()) -> pd.DataFrame:
     except FileNotFoundError:
         raise ReportError(f"{folder}: {name} is missing (is this the output folder of "
                           f"`vgt place`?)") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise ReportError(f"{path}: not a readable CSV file ({exc})") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
+            ValueError) as exc:
+        raise ReportError(f"{path}: not a readable CSV file ({' '.join(str(exc).split())})"
+                          ) from None
     missing = [c for c in cols if c not in frame.columns]
     if missing:
         raise ReportError(f"{name}: column {missing[0]!r} is missing")
+    check_table(frame, path, name)        # every cell of the columns read is of its kind
     try:
         return frame.astype({c: t for c, t in _INTEGERS.items() if c in frame.columns})
     except (TypeError, ValueError):

@@ -18,7 +18,8 @@ serialized form, and that form is written into ``<out>/inputs/`` so that ``vgt p
 <out>/inputs/<name>.toml`` runs it again.
 
 A run that fails before its first checkpoint (the configurations) leaves the output folder as
-it found it (:func:`placement.campaign.outputs.prepare_output`).
+it found it (:func:`placement.campaign.outputs.output_folder`), and two runs never share
+a folder (its lock, :mod:`placement.campaign.folder_lock`).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from tqdm import tqdm
 from placement import parallel
 from placement.campaign.configurations import solve_configurations
 from placement.campaign.exports import export_best
-from placement.campaign.outputs import INPUTS_DIR, copy_inputs, prepare_output
+from placement.campaign.outputs import INPUTS_DIR, copy_inputs, output_folder
 from placement.campaign.precompute import precompute
 from placement.campaign.report import draw_report
 from placement.campaign.searches import run_searches
@@ -107,29 +108,29 @@ def run_campaign(study, output=None, resume: bool = False, force: bool = False,
     hashes = input_digests(study)
     settings = {"refine": asdict(study.refine) if study.refine is not None else None}
     # absolute: workers in another working folder (dask) save GA states into it too
-    ckpt, resuming = prepare_output(out.absolute(), hashes, force=force, resume=resume,
-                                    settings=settings)
-    if study.in_memory:          # built in code: its serialized form is what is hashed and kept
-        write_study(study, out / INPUTS_DIR / f"{study.name}.toml")
-    bar = Progress(quiet)
-    refinement = None
-    with parallel.backend(backend, scheduler):
-        configs = solve_configurations(study, ckpt, bar)
-        scenarios = precompute(study, configs, ckpt, n_jobs, bar)
-        results = run_searches(study, scenarios, ckpt, n_jobs, bar)
-        if study.refine is not None:
-            configs, scenarios, results, refinement = run_refinement(
-                study, configs, scenarios, results, ckpt, n_jobs, bar)
-    inputs = ({name: {"sha256": digest} for name, digest in hashes.items()} if study.in_memory
-              else copy_inputs(out, study.path, study.inputs))
-    summary = write_outputs(study, out, configs, scenarios, results,
-                            seconds=time.perf_counter() - started, resumed=resuming,
-                            inputs=inputs, refinement=refinement)
-    export_best(study, out, configs, scenarios, results,
-                study.export if export is None else tuple(export))
-    if plots:
-        draw_report(out)
-    ckpt.clear()
+    with output_folder(out.absolute(), hashes, force=force, resume=resume,
+                       settings=settings) as (ckpt, resuming):
+        bar = Progress(quiet)
+        refinement = None
+        with parallel.backend(backend, scheduler):
+            configs = solve_configurations(study, ckpt, bar)
+            scenarios = precompute(study, configs, ckpt, n_jobs, bar)
+            results = run_searches(study, scenarios, ckpt, n_jobs, bar)
+            if study.refine is not None:
+                configs, scenarios, results, refinement = run_refinement(
+                    study, configs, scenarios, results, ckpt, n_jobs, bar)
+        if study.in_memory:      # built in code: its serialized form is what is hashed and kept
+            write_study(study, out / INPUTS_DIR / f"{study.name}.toml")
+        inputs = ({name: {"sha256": digest} for name, digest in hashes.items()}
+                  if study.in_memory else copy_inputs(out, study.path, study.inputs))
+        summary = write_outputs(study, out, configs, scenarios, results,
+                                seconds=time.perf_counter() - started, resumed=resuming,
+                                inputs=inputs, refinement=refinement)
+        export_best(study, out, configs, scenarios, results,
+                    study.export if export is None else tuple(export))
+        if plots:
+            draw_report(out)
+        ckpt.clear()
     return CampaignResult(study, out, scenarios, tuple(results), summary,
                           time.perf_counter() - started, refinement)
 

@@ -46,6 +46,7 @@ from placement.errors import PlacementError
 from placement.parallel import parallel_map
 from placement.search.bounds import relative_gap
 from placement.search.driver import SearchMethod
+from placement.search.limits import Demand
 from placement.search.methods.bnb_tree import Tree, open_bound
 from placement.search.methods.local import exchange, forward_selection
 from placement.search.options import check_options, option
@@ -135,6 +136,12 @@ class BranchAndBound(SearchMethod):
 
     name = "bnb"
     Options = BnbOptions
+
+    @classmethod
+    def demand(cls, options, u, n_candidates, n_configurations, n_loads) -> Demand:
+        """The factor of Φ in rank order: about three arrays of Φ's size (M c² doubles)."""
+        return Demand(memory=(24 * n_configurations * n_candidates ** 2,
+                              f"the factor of Φ, {n_configurations} × {n_candidates}²"))
 
     def __init__(self, problem, options=None, n_jobs=None):
         if problem.scenarios.lazy:
