@@ -352,8 +352,9 @@ def prepare_output(out, hashes: dict[str, str], force: bool = False,
         if resume:
             raise OutputError(f"{out}: nothing to resume (no checkpoint; the run had finished "
                               f"or never started): use --force to run again")
-        what = "an unfinished run (use --resume or --force)" if ckpt.folder.exists() \
-            else "outputs of an earlier run (use --force to overwrite)"
+        what = ("an unfinished run (use --resume or --force)" if ckpt.exists()
+                else "outputs of an earlier run (use --force to overwrite)" if _our_files(out)
+                else "a partly removed checkpoint (use --force)")
         raise OutputError(f"{out}: output folder holds {what}")
     if occupied:
         ckpt.clear()
