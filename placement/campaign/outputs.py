@@ -414,8 +414,9 @@ def prepare_output(out, hashes: dict[str, str], force: bool = False, resume: boo
         if resume:
             raise OutputError(f"{out}: nothing to resume (no checkpoint; the run had finished "
                               f"or never started): use --force to run again")
-        what = "an unfinished run (use --resume or --force)" if ckpt.folder.exists() \
-            else "outputs of an earlier run (use --force to overwrite)"
+        what = ("an unfinished run (use --resume or --force)" if ckpt.exists()
+                else "outputs of an earlier run (use --force to overwrite)" if _our_files(out)
+                else "a partly removed checkpoint (use --force)")
         raise OutputError(f"{out}: output folder holds {what}")
     ckpt._pending = {"clear": bool(occupied),
                      "study": {"study": study, "hashes": hashes, "settings": settings}}
