@@ -20,7 +20,7 @@ import placement.campaign.runner as runner
 from placement.campaign import study_from_dict
 from placement.errors import LimitError
 from placement.search import Problem, build_scenarios, search
-from placement.search.limits import Limits
+from placement.search.resources import ResourceLimits
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "studies" / "models"
@@ -105,7 +105,7 @@ def test_a_population_bomb_is_refused_before_any_work_and_leaves_no_checkpoint(t
     for _ in range(2):                          # the next plain run is refused the same way
         refused(capsys, "place", s, "--output", out,
                 words=(str(s), "10,000,000,000", "ga.population", "100,000",
-                       "limits.population"))
+                       "resources.population"))
     assert not out.exists()
 
 
@@ -302,7 +302,7 @@ def test_a_grid_of_a_billion_configurations_is_refused_at_once(tmp_path, capsys)
     s = write(tmp_path, "grid.toml", GRID_STUDY)
     refused(capsys, "place", s, "--output", tmp_path / "o",
             words=(str(s), "1,003,875,856 configurations in the grid (178 × 178 × 178 × 178)",
-                   "100,000", "limits.configurations"))
+                   "100,000", "resources.configurations"))
     head = GRID_STUDY.split("grid =")[0]            # one axis of 10^12 steps: not made either
     s = write(tmp_path, "axis.toml", head + "grid = { a1 = { steps = 1000000000000 } }\n")
     refused(capsys, "place", s, "--output", tmp_path / "o",
@@ -316,7 +316,7 @@ def test_a_trillion_random_samples_are_refused_in_a_study_and_on_the_command_lin
                         "samples = 1_000_000_000_000\n")
     refused(capsys, "place", s, "--output", tmp_path / "o",
             words=("1,000,000,000,000 random placements (random.samples)", "100,000,000",
-                   "limits.samples in the study file"))
+                   "resources.samples in the study file"))
     refused(capsys, "search", WARREN, "-u", "2", "--method", "random", "--option",
             "samples=1000000000000", words=("--limit samples=N",))
 
@@ -337,21 +337,21 @@ def test_each_limit_refuses_with_the_number_and_a_raised_limit_runs(tmp_path, ca
     monkeypatch.setattr(runner, "draw_report", lambda out: [])     # the tables are enough
     method = "random" if "random" in table else "ga"
     body = f'links = 2\nmethods = ["{method}"]\n{table}\n'
-    s = study(tmp_path, body + f"[limits]\n{limit}\n")
+    s = study(tmp_path, body + f"[resources]\n{limit}\n")
     key = limit.split()[0]
     refused(capsys, "place", s, "--output", tmp_path / "o",
-            words=words + (f"limits.{key} in the study file",))
+            words=words + (f"resources.{key} in the study file",))
     assert not (tmp_path / "o").exists()
-    raised = study(tmp_path, body + f"[limits]\n{key} = 100000000\n", name="raised.toml")
+    raised = study(tmp_path, body + f"[resources]\n{key} = 100000000\n", name="raised.toml")
     assert main(["place", str(raised), "--output", str(tmp_path / "o"), "--quiet"]) == 0
 
 
 def test_the_library_and_the_command_line_raise_limits_their_own_way(capsys):
     problem = Problem(build_scenarios(load_model(WARREN), n_jobs=1), 2)
     with pytest.raises(LimitError, match=r"Limits\(population=\.\.\.\)"):
-        search(problem, "ga", seed=0, population=30, limits=Limits(population=10))
+        search(problem, "ga", seed=0, population=30, resources=ResourceLimits(population=10))
     r = search(problem, "ga", seed=0, population=30, generations=2,
-               limits=Limits(population=30))
+               resources=ResourceLimits(population=30))
     assert r.u == 2
     refused(capsys, "search", WARREN, "-u", "2", "--option", "population=30",
             "--limit", "population=10", words=("--limit population=N",))
@@ -362,11 +362,11 @@ def test_the_library_and_the_command_line_raise_limits_their_own_way(capsys):
             words=("--limit", "configurations, population, samples, evaluations, memory"))
 
 
-def test_limits_table_of_a_study_is_checked(tmp_path, capsys):
-    for bad, words in [("speed = 3", ("limits.speed", "unknown key")),
-                       ("population = 0", ("limits.population", ">= 1")),
-                       ("population = 1.5", ("limits.population", "integer"))]:
-        s = study(tmp_path, f"[limits]\n{bad}\n")
+def test_resources_table_of_a_study_is_checked(tmp_path, capsys):
+    for bad, words in [("speed = 3", ("resources.speed", "unknown key")),
+                       ("population = 0", ("resources.population", ">= 1")),
+                       ("population = 1.5", ("resources.population", "integer"))]:
+        s = study(tmp_path, f"[resources]\n{bad}\n")
         refused(capsys, "place", s, "--output", tmp_path / "o", words=words)
 
 
@@ -382,11 +382,11 @@ def test_the_readme_limit_example_runs_as_documented(capsys):
     assert code == 0 and len(json.loads(out)["links"]) == 2
 
 
-def test_the_study_format_example_with_its_limits_table_reads(tmp_path):
+def test_the_study_format_example_with_its_resources_table_reads(tmp_path):
     text = (ROOT / "docs" / "study-format.md").read_text(encoding="utf-8")
     block = text.split("```toml\n", 1)[1].split("```", 1)[0]
     s = study_from_dict(tomllib.loads(block), ROOT / "studies" / "example.toml")
-    assert s.limits == Limits(configurations=200_000, population=100_000)
+    assert s.resources == ResourceLimits(configurations=200_000, population=100_000)
     assert s.configurations.count == 2 * 2 * 2        # the grid of the example
 
 

@@ -115,7 +115,8 @@ def test_resume_hashes_the_serialized_study(tmp_path):
     (out / ".checkpoint").mkdir()
     from placement.campaign.outputs import Checkpoint
     from placement.campaign.study_builder import input_digests
-    Checkpoint(out).save_json("study", {"hashes": input_digests(study)})
+    digests = input_digests(study)
+    Checkpoint(out).save_json("study", {"study": next(iter(digests)), "hashes": digests})
     changed = with_keys(study, links=[1, 3])
     from placement import OutputError
     with pytest.raises(OutputError, match="changed since the checkpoint"):

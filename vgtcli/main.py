@@ -109,7 +109,7 @@ def _run(argv) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"vgt: error: {one_line(where + str(exc.strerror or exc))}", file=sys.stderr)
         return 2
-    except MemoryError as exc:       # past the limits (placement.search.limits): still one line
+    except MemoryError as exc:       # past the limits (placement.search.resources): still one line
         print(f"vgt: error: out of memory ({one_line(str(exc)) or 'an allocation failed'}): "
               f"ask for less, or run where more memory is free", file=sys.stderr)
         return 2

@@ -22,7 +22,7 @@ from vgtcore.model import load_model, parse_combination
 from placement.parallel import BACKENDS
 from placement.search import AGGREGATES, METHODS, Problem, build_scenarios, method_options, search
 from placement.search.failures import ROBUSTNESS
-from placement.search.limits import LIMIT_KEYS, Limits
+from placement.search.resources import RESOURCE_KEYS, ResourceLimits
 
 from vgtcli.console import add_output_flags, emit_json, rod_list
 from vgtcli.errors import UsageError
@@ -59,7 +59,7 @@ def register(sub) -> None:
                         "(docs/study-format.md)")
     p.add_argument("--limit", action="append", metavar="KEY=VALUE", default=[],
                    help="raise (or lower) a limit checked before the search starts: "
-                        f"{', '.join(LIMIT_KEYS)} (repeatable), e.g. --limit population=200000")
+                        f"{', '.join(RESOURCE_KEYS)} (repeatable), e.g. --limit population=200000")
     add_output_flags(p)
     p.set_defaults(func=run_search)
 
@@ -132,14 +132,15 @@ def _failures(problem: Problem, r) -> dict:
     return {"intact": intact, "lost": dict(zip(links, lost.tolist()))}
 
 
-def _limits(items) -> Limits:
-    """``KEY=N`` arguments as :class:`~placement.search.limits.Limits` (positive integers)."""
+def _resource_limits(items) -> ResourceLimits:
+    """``KEY=N`` arguments as :class:`~placement.search.resources.ResourceLimits` (positive
+    integers)."""
     values = {}
     for item in items:
         key, sep, text = item.partition("=")
-        if key not in LIMIT_KEYS:
+        if key not in RESOURCE_KEYS:
             raise UsageError(f"--limit {item!r}: expected KEY=N with KEY one of "
-                             f"{', '.join(LIMIT_KEYS)}")
+                             f"{', '.join(RESOURCE_KEYS)}")
         try:
             number = int(float(text)) if text.strip().lower() not in ("nan", "inf") else 0
         except ValueError:
@@ -147,7 +148,7 @@ def _limits(items) -> Limits:
         if number < 1 or not sep:
             raise UsageError(f"--limit {item!r}: expected a positive number")
         values[key] = number
-    return Limits(**values)
+    return ResourceLimits(**values)
 
 
 def run_search(args) -> None:
@@ -157,7 +158,7 @@ def run_search(args) -> None:
         raise UsageError(f"--n-jobs: expected a positive integer or -1, got {args.n_jobs}")
     options = _options(args.option)
     method_options(args.method, options, prefix=f"--option {args.method}")   # checked first
-    limits = _limits(args.limit)
+    resources = _resource_limits(args.limit)
     model = load_model(args.model)
     configurations = _configurations(model, args.configurations)
     scenarios = build_scenarios(model, configurations=configurations,
@@ -167,7 +168,7 @@ def run_search(args) -> None:
     problem = Problem(scenarios, args.u, args.aggregate, robust=args.robust)
     r = search(problem, args.method, seed=args.seed, n_jobs=args.n_jobs,
                backend=args.backend, scheduler=args.scheduler, progress=_bar(args.quiet),
-               limits=limits, limit_hint="--limit {key}=N",
+               resources=resources, resource_hint="--limit {key}=N",
                **options)
     values = r.per_scenario_dict()
     if configurations is None:

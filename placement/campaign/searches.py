@@ -99,7 +99,7 @@ def _run(study: Study, problem: Problem, method: str, ckpt, n_jobs, bar,
                checkpoint=ckpt, name=f"{method.replace('+', '_')}_u{problem.u}{tag}",
                every=table.get("checkpoint_every", CHECKPOINT_EVERY), callbacks=callbacks,
                progress=lambda total, desc: bar(total, desc, leave=False),
-               limits=study.limits, limit_hint=STUDY_HINT)
+               resources=study.resources, resource_hint=STUDY_HINT)
 
 
 def _reference(problem: Problem, links) -> SearchResult:

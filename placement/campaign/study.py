@@ -24,8 +24,8 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     cases = { tip_down = 1.0, tip_side = 0.5 }
     [ga]                                    # settings of each method, by its name
     population = 40
-    [limits]                                # raise a limit checked before any work
-    configurations = 200_000                # (placement.search.limits)
+    [resources]                             # raise a limit checked before any work
+    configurations = 200_000                # (placement.search.resources)
 
 This module holds the resolved study (:class:`Study`, :class:`LoadSet`,
 :class:`Configurations`, :class:`RefineOptions`); :mod:`placement.campaign.study_reader`
@@ -42,7 +42,7 @@ import numpy as np
 
 from placement.errors import StudyError
 from placement.campaign.designs import ActuatorBox
-from placement.search.limits import Limits
+from placement.search.resources import ResourceLimits
 from placement.search.options import check_options, option
 
 
@@ -161,7 +161,7 @@ class Study:
     max_per_component: int | dict | None = None
     robust: str = "none"
     monte_carlo: dict = field(default_factory=lambda: {"samples": 2000, "quantile": 0.95})
-    limits: Limits = field(default_factory=Limits)
+    resources: ResourceLimits = field(default_factory=ResourceLimits)
     inputs: tuple[Path, ...] = field(default=())
     export: tuple[str, ...] = ()
     document: dict = field(default_factory=dict, repr=False)

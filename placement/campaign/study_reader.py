@@ -37,7 +37,7 @@ from placement.parallel import BACKENDS
 from placement.search.failures import ROBUSTNESS
 from placement.search.objective import AGGREGATES
 from placement.search.options import parse_options
-from placement.search.limits import LIMIT_KEYS, Limits, check_count, check_demand
+from placement.search.resources import RESOURCE_KEYS, ResourceLimits, check_count, check_demand
 from placement.search.registry import METHODS, method_options
 from placement.search.scenarios import STORAGES, choose_storage
 
@@ -50,7 +50,7 @@ CAMPAIGN_KEYS = {"checkpoint_every": 1, "seed": 0}
 TOP_KEYS = {"$schema", "name", "description", "model", "reduced", "links", "objective",
             "aggregate", "methods", "seed", "n_jobs", "backend", "storage", "output",
             "candidates", "configurations", "loads", "reference", "max_per_component",
-            "export", "robust", "monte_carlo", "refine", "limits", *METHODS}
+            "export", "robust", "monte_carlo", "refine", "resources", *METHODS}
 #: the ways to give configurations (exactly one in a [configurations] table)
 CONFIG_KINDS = ("files", "grid", "sequence", "trajectory", "sampling")
 #: the other keys of a [configurations] table (``n``, ``seed``, ``box``: sampling only)
@@ -59,8 +59,8 @@ CONFIG_KEYS = ("n", "seed", "box", "unreachable")
 UNREACHABLE = ("error", "skip")
 #: method options for which a study writes 0 to mean "none" (``stall = 0``: never stop)
 ZERO_IS_NONE = ("stall",)
-#: how a study raises a limit (:mod:`placement.search.limits`)
-STUDY_HINT = "limits.{key} in the study file"
+#: how a study raises a limit (:mod:`placement.search.resources`)
+STUDY_HINT = "resources.{key} in the study file"
 
 
 
@@ -125,23 +125,23 @@ def study_from_dict(data: dict, path, models: dict | None = None,
 
     reference = _reference(v, data.get("reference"), model, candidates)
     quota = _quota(v, data.get("max_per_component"), model)
-    limits = _limits(v, data.get("limits", {}))
+    resources = _resource_limits(v, data.get("resources", {}))
     configs, files = _configurations(v, data.get("configurations"), model, reduced, base, seed,
-                                     limits)
+                                     resources)
     inputs += files
     loads, model = read_loads(v, data.get("loads"), model)
     monte_carlo = read_monte_carlo(v, data.get("monte_carlo"))
     export = _export(v, data.get("export", []))
     refine = _refine(v, data.get("refine"), aggregate, configs)
     _check_demands(v, methods, options, links, candidates.size, configs.count, len(loads),
-                   storage, limits)
+                   storage, resources)
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
                  options=options, seed=seed, n_jobs=n_jobs, backend=backend, storage=storage,
                  output=output,
                  candidates=candidates, configurations=configs, loads=loads,
-                 reference=reference, max_per_component=quota, robust=robust, limits=limits,
+                 reference=reference, max_per_component=quota, robust=robust, resources=resources,
                  monte_carlo=monte_carlo, inputs=tuple(dict.fromkeys(inputs)), export=export,
                  document=copy.deepcopy(data), in_memory=in_memory, refine=refine)
 
@@ -208,21 +208,21 @@ def _refine(v, spec, aggregate: str, configs: Configurations,
         v.fail(where, "refinement searches the actuator box of the configurations: give a "
                       "grid or a sampling design over at least one actuator")
     return parse_options(RefineOptions, table, f"{v.source}: refine", StudyError)
-def _limits(v, spec) -> Limits:
-    """The ``[limits]`` table: each a positive integer (``memory`` in bytes, a number)."""
-    v.table(spec, "limits")
-    v.keys(spec, set(LIMIT_KEYS), "limits")
+def _resource_limits(v, spec) -> ResourceLimits:
+    """The ``[resources]`` table: each a positive integer (``memory`` in bytes, a number)."""
+    v.table(spec, "resources")
+    v.keys(spec, set(RESOURCE_KEYS), "resources")
     values = {}
     for key, value in spec.items():
         if key == "memory":
-            values[key] = int(v.number(value, "limits.memory", lower=1))
+            values[key] = int(v.number(value, "resources.memory", lower=1))
         else:
-            values[key] = v.integer(value, f"limits.{key}", lower=1)
-    return Limits(**values)
+            values[key] = v.integer(value, f"resources.{key}", lower=1)
+    return ResourceLimits(**values)
 
 
 def _check_demands(v, methods, options: dict, links, n_candidates: int, M: int, L: int,
-                   storage: str, limits: Limits) -> None:
+                   storage: str, limits: ResourceLimits) -> None:
     """Every run of the study and its scenario set against the limits and the free memory,
     before any work (a :class:`LimitError` or :class:`PlacementError` naming the file)."""
     with warnings.catch_warnings():
@@ -358,7 +358,7 @@ def _quota(v, spec, model):
 
 
 def _configurations(v, spec, model, reduced, base,
-                    seed: int, limits: Limits) -> tuple[Configurations, list[Path]]:
+                    seed: int, limits: ResourceLimits) -> tuple[Configurations, list[Path]]:
     if spec is None:
         return Configurations("model"), []
     where = "configurations"
@@ -409,7 +409,7 @@ def _configurations(v, spec, model, reduced, base,
     return replace(configs, unreachable=unreachable), files
 
 
-def _sampling(v, spec, model, seed: int, limits: Limits) -> Configurations:
+def _sampling(v, spec, model, seed: int, limits: ResourceLimits) -> Configurations:
     """``sampling = "grid" | "sobol" | "lhs"`` with ``n`` (and ``seed``) over the actuators'
     stroke box, or over ``box = { a1 = [lo, hi], ... }`` where given
     (:mod:`placement.campaign.designs`)."""
@@ -481,7 +481,7 @@ def _length(v, model, i: int, value, where: str) -> float:
     return x
 
 
-def _grid(v, spec, model, limits: Limits) -> tuple[tuple[dict, ...], ActuatorBox]:
+def _grid(v, spec, model, limits: ResourceLimits) -> tuple[tuple[dict, ...], ActuatorBox]:
     """Cartesian product of per-actuator values, in boustrophedon order (one step apart),
     and the box it spans; its size is checked against ``limits.configurations`` before any
     value is made."""
@@ -519,7 +519,7 @@ def _grid_axis(v, model, rid: str, values, where: str):
     return len(lengths), lambda: lengths
 
 
-def _check_count(v, number: int, what: str, limits: Limits) -> None:
+def _check_count(v, number: int, what: str, limits: ResourceLimits) -> None:
     """``number`` configurations against ``limits.configurations`` (a LimitError naming the
     study file)."""
     check_count("configurations", number, what, limits, STUDY_HINT, f"{v.source}: configurations")
@@ -534,7 +534,7 @@ def _setting(v, spec, model, where: str) -> dict:
 
 
 def _trajectory(v, spec, model, base, seed: int,
-                limits: Limits) -> tuple[Configurations, list[Path]]:
+                limits: ResourceLimits) -> tuple[Configurations, list[Path]]:
     """Targets of ``node``: inline ``points``, or a ``file`` (CSV with columns x, y(, z), or
     TOML/JSON with a ``points`` list); with ``sampling`` and ``n``, n targets of that design
     on the polyline through them."""

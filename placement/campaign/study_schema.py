@@ -23,7 +23,7 @@ from placement.campaign.study_reader import (CAMPAIGN_KEYS, CONFIG_KINDS, UNREAC
                                              ZERO_IS_NONE)
 from placement.parallel import BACKENDS
 from placement.search.failures import ROBUSTNESS
-from placement.search.limits import LIMIT_KEYS
+from placement.search.resources import RESOURCE_KEYS
 from placement.search.objective import AGGREGATES
 from placement.search.options import describe
 from placement.search.registry import METHODS
@@ -194,12 +194,12 @@ def _properties() -> dict:
                                                     "exclusiveMaximum": 1}},
                         "description": "the seeded estimate beside every random set's closed "
                                        "form"},
-        "limits": {"type": "object", "additionalProperties": False,
+        "resources": {"type": "object", "additionalProperties": False,
                    "properties": {key: ({"type": "number", "exclusiveMinimum": 0}
                                         if key == "memory" else {"type": "integer", "minimum": 1})
-                                  for key in LIMIT_KEYS},
+                                  for key in RESOURCE_KEYS},
                    "description": "raise (or lower) the limits checked before any work "
-                                  "(docs/campaign.md#limits)"},
+                                  "(docs/campaign.md#resource-limits)"},
     }
     props.update({name: _method(cls) for name, cls in METHODS.items()})
     return props

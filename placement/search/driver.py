@@ -35,7 +35,7 @@ import numpy as np
 
 from placement import parallel
 from placement.errors import PlacementError
-from placement.search.limits import LIBRARY_HINT, Demand, Limits, check_demand
+from placement.search.resources import LIBRARY_HINT, Demand, ResourceLimits, check_demand
 from placement.search.problem import Problem
 from placement.search.result import HISTORY_COLUMNS, SearchResult, make_result
 from placement.search.state import RunState
@@ -139,7 +139,7 @@ class SearchMethod:
     @classmethod
     def demand(cls, options, u: int, n_candidates: int, n_configurations: int,
                n_loads: int) -> Demand:
-        """What a run with ``options`` asks for (:mod:`placement.search.limits`), from the
+        """What a run with ``options`` asks for (:mod:`placement.search.resources`), from the
         sizes alone: checked against the limits before the method is built."""
         return Demand()
 
@@ -189,23 +189,26 @@ def seed_sequence(seed) -> np.random.SeedSequence:
     return np.random.SeedSequence(seed)
 
 
-def check_limits(method_class: type[SearchMethod], problem: Problem, options,
-                 limits: Limits | None = None, hint: str = LIBRARY_HINT) -> None:
+def check_resources(method_class: type[SearchMethod], problem: Problem, options,
+                    resources: ResourceLimits | None = None, hint: str = LIBRARY_HINT) -> None:
     """Refuse a run of ``method_class`` with ``options`` on ``problem`` that asks for more
-    than ``limits`` allow (:mod:`placement.search.limits`; default :class:`Limits`)."""
+    than ``resources`` allow (:mod:`placement.search.resources`; default
+    :class:`ResourceLimits`)."""
     sc = problem.scenarios
     try:
         demand = method_class.demand(options, problem.u, sc.n_candidates, sc.n_configurations,
                                      sc.n_loads)
     except PlacementError as exc:                     # a method's own limit (exhaustive's)
         raise type(exc)(f"{sc.source}: {exc}") from None
-    check_demand(method_class.name, demand, sc.n_scenarios, limits or Limits(), hint, sc.source)
+    check_demand(method_class.name, demand, sc.n_scenarios, resources or ResourceLimits(), hint,
+                 sc.source)
 
 
 def run(method_class: type[SearchMethod], problem: Problem, options=None, seed=None,
         n_jobs=None, checkpoint=None, name: str = "run", every: int = 1,
         callbacks: tuple[Callback, ...] = (), progress=None,
-        limits: Limits | None = None, limit_hint: str = LIBRARY_HINT) -> SearchResult:
+        resources: ResourceLimits | None = None,
+        resource_hint: str = LIBRARY_HINT) -> SearchResult:
     """Drive ``method_class`` on ``problem`` to its result (see the module docstring).
 
     ``options``: an instance of ``method_class.Options`` (default: the defaults);
@@ -215,13 +218,13 @@ def run(method_class: type[SearchMethod], problem: Problem, options=None, seed=N
     ``<name>_s<k>``; ``every``: steps between two saves (the last state
     is always saved); ``progress``: a factory ``progress(total, desc)`` of a tqdm-like bar
     (a context manager with ``update(n)``), advanced once per step (with one worker) or
-    once per start (with several); ``limits``, ``limit_hint``: see :func:`check_limits`,
+    once per start (with several); ``resources``, ``resource_hint``: see :func:`check_resources`,
     checked first, with the seed.
     """
     started = time.perf_counter()
     seq = seed_sequence(seed)
-    check_limits(method_class, problem, method_class.Options() if options is None else options,
-                 limits, limit_hint)
+    check_resources(method_class, problem, method_class.Options() if options is None else options,
+                    resources, resource_hint)
     method = method_class(problem, options, n_jobs)
     if callbacks and not method.step_history:
         raise PlacementError(f"method {method.name!r} keeps no history row per step, so "

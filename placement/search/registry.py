@@ -19,7 +19,7 @@ from contextlib import nullcontext
 from placement.errors import PlacementError
 from placement.parallel import backend as parallel_backend
 from placement.search.driver import Callback, SearchMethod, run
-from placement.search.limits import LIBRARY_HINT, Limits
+from placement.search.resources import LIBRARY_HINT, ResourceLimits
 from placement.search.methods.baselines import Greedy, GreedySwap, RandomSearch
 from placement.search.methods.bnb import BranchAndBound
 from placement.search.methods.exhaustive import Exhaustive
@@ -51,7 +51,8 @@ def method_options(name: str, values: dict, prefix: str | None = None,
 
 def search(problem: Problem, method: str = "ga", seed=None, n_jobs=None, backend: str | None = None,
            scheduler: str | None = None, callbacks: tuple[Callback, ...] = (),
-           progress=None, limits: Limits | None = None, limit_hint: str = LIBRARY_HINT,
+           progress=None, resources: ResourceLimits | None = None,
+           resource_hint: str = LIBRARY_HINT,
            **options) -> SearchResult:
     """Run ``method`` on ``problem`` and return its :class:`SearchResult`.
 
@@ -60,8 +61,8 @@ def search(problem: Problem, method: str = "ga", seed=None, n_jobs=None, backend
     ``backend``/``scheduler``: see :func:`placement.parallel.backend` (default: the active
     joblib configuration); ``callbacks``: called after every step
     (:class:`~placement.search.driver.Callback`); ``progress``: a factory of progress bars
-    (:func:`~placement.search.driver.run`); ``limits``: what the run may ask for
-    (:mod:`placement.search.limits`, checked before any work; ``limit_hint`` says how a
+    (:func:`~placement.search.driver.run`); ``resources``: the limits of what the run may ask for
+    (:mod:`placement.search.resources`, checked before any work; ``resource_hint`` says how a
     caller raises them); ``options``: the method's options (the fields of its ``Options``
     dataclass). Results never depend on ``n_jobs`` or the backend.
     """
@@ -70,4 +71,4 @@ def search(problem: Problem, method: str = "ga", seed=None, n_jobs=None, backend
     context = parallel_backend(backend, scheduler) if backend or scheduler else nullcontext()
     with context:
         return run(cls, problem, opts, seed=seed, n_jobs=n_jobs, callbacks=tuple(callbacks),
-                   progress=progress, limits=limits, limit_hint=limit_hint)
+                   progress=progress, resources=resources, resource_hint=resource_hint)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from placement.search.driver import SearchMethod
-from placement.search.limits import Demand
+from placement.search.resources import Demand
 from placement.search.methods.local import exchange_step, forward_step
 from placement.search.options import check_options, option
 from placement.search.state import RunState

@@ -46,7 +46,7 @@ from placement.errors import PlacementError
 from placement.parallel import parallel_map
 from placement.search.bounds import relative_gap
 from placement.search.driver import SearchMethod
-from placement.search.limits import Demand
+from placement.search.resources import Demand
 from placement.search.methods.bnb_tree import Tree, open_bound
 from placement.search.methods.local import exchange, forward_selection
 from placement.search.options import check_options, option

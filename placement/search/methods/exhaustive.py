@@ -18,7 +18,7 @@ import numpy as np
 from placement.errors import PlacementError
 from placement.parallel import parallel_map
 from placement.search.driver import SearchMethod
-from placement.search.limits import Demand
+from placement.search.resources import Demand
 from placement.search.options import check_options, option
 from placement.search.problem import Problem
 from placement.search.state import RunState

@@ -90,7 +90,7 @@ import pygad
 
 from placement.errors import PlacementError
 from placement.search.driver import SearchMethod, StartRun
-from placement.search.limits import Demand
+from placement.search.resources import Demand
 from placement.search.methods.local import exchange, swap_neighbourhood, without_each
 from placement.search.options import check_options, option
 from placement.search.problem import Problem, random_integers

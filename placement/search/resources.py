@@ -1,4 +1,4 @@
-"""Limits on what one study or search may ask for, checked before any work starts.
+"""ResourceLimits on what one study or search may ask for, checked before any work starts.
 
 A slip of the keyboard can ask for a grid of 10⁹ configurations, a GA population of 10¹⁰ or
 10¹² random samples: hours of work or terabytes of memory before anything fails. So every
@@ -20,9 +20,9 @@ memory         bytes of the largest array a run allocates                   half
 
 A method states what a run of it asks for in :meth:`SearchMethod.demand
 <placement.search.driver.SearchMethod.demand>` (a :class:`Demand`), from its options and the
-problem's sizes alone; :func:`check_demand` compares it with the :class:`Limits`. Raise a
-limit in a study file's ``[limits]`` table, with ``vgt search --limit KEY=VALUE``, or with
-``Limits(KEY=VALUE)`` in the library.
+problem's sizes alone; :func:`check_demand` compares it with the :class:`ResourceLimits`. Raise a
+limit in a study file's ``[resources]`` table, with ``vgt search --limit KEY=VALUE``, or with
+``ResourceLimits(KEY=VALUE)`` in the library.
 """
 
 from __future__ import annotations
@@ -35,11 +35,11 @@ from placement.search.scenarios import human_bytes
 
 #: how a limit is raised, by default (the library's wording; study files and the command
 #: line give their own)
-LIBRARY_HINT = "Limits({key}=...)"
+LIBRARY_HINT = "ResourceLimits({key}=...)"
 
 
 @dataclass(frozen=True)
-class Limits:
+class ResourceLimits:
     """The limits (module docstring); ``memory`` None: half of the free memory."""
 
     configurations: int = 100_000
@@ -56,8 +56,8 @@ class Limits:
         return free // 2 if free else None
 
 
-#: the keys of :class:`Limits`, in order
-LIMIT_KEYS = tuple(f.name for f in fields(Limits))
+#: the keys of :class:`ResourceLimits`, in order
+RESOURCE_KEYS = tuple(f.name for f in fields(ResourceLimits))
 
 
 @dataclass(frozen=True)
@@ -83,7 +83,7 @@ def refuse(key: str, asked: str, limit: str, hint: str = LIBRARY_HINT, source: s
                      f"{limit} (raise it with {hint.format(key=key)})")
 
 
-def check_count(key: str, number: int, what: str, limits: Limits, hint: str = LIBRARY_HINT,
+def check_count(key: str, number: int, what: str, limits: ResourceLimits, hint: str = LIBRARY_HINT,
                 source: str = "") -> None:
     """``number`` of ``what`` (e.g. "configurations") against limit ``key``."""
     limit = getattr(limits, key)
@@ -91,7 +91,7 @@ def check_count(key: str, number: int, what: str, limits: Limits, hint: str = LI
         refuse(key, f"{human(number)} {what}", human(limit), hint, source)
 
 
-def check_demand(name: str, demand: Demand, n_scenarios: int, limits: Limits,
+def check_demand(name: str, demand: Demand, n_scenarios: int, limits: ResourceLimits,
                  hint: str = LIBRARY_HINT, source: str = "") -> None:
     """A run of method ``name`` asking for ``demand`` on ``n_scenarios`` scenarios, against
     ``limits``: its counts, its evaluation budget (× the scenarios) and its memory."""
