@@ -1,0 +1,7 @@
+"""The error of the box QP (:mod:`vgtcore.bounded`)."""
+
+from ..errors import VGTError
+
+
+class BoxQPError(VGTError, ValueError):
+    """Invalid input of the bounded correction (or a problem unbounded below)."""
