@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import math
 import sys
 
 from vgtcli.errors import UsageError
@@ -31,3 +33,23 @@ def parse_assignments(items, what: str, n_values: int | None = 1) -> dict[str, l
             raise UsageError(f"{what} {name!r} given twice")
         out[name] = numbers
     return out
+
+
+def positive_number(text: str) -> float:
+    """An argparse ``type``: a positive finite number (a force or stroke limit, a
+    requirement); anything else is the parser's one-line error."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def add_limit_arguments(parser) -> None:
+    """``--max-force`` and ``--max-stroke``: one limit for every link (vgtcore.limits)."""
+    parser.add_argument("--max-force", type=positive_number, metavar="N",
+                        help="force limit of every active link, N (replaces the model's)")
+    parser.add_argument("--max-stroke", type=positive_number, metavar="M",
+                        help="stroke limit of every active link, m (replaces the model's)")

@@ -9,7 +9,7 @@ from vgtcore.kinematics import mobility
 from vgtcore.model import DIRECTIONS, load_model
 from vgtcore.statics import Statics
 
-from vgtcli.console import emit_json
+from vgtcli.console import add_limit_arguments, emit_json
 from vgtcli.errors import UsageError
 
 
@@ -30,6 +30,7 @@ def register(sub) -> None:
     p.add_argument("--case", required=True, help="load case name")
     p.add_argument("--links", required=True, help="active link rod ids, comma separated")
     p.add_argument("--objective", choices=OBJECTIVES, default="energy")
+    add_limit_arguments(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run_correct)
 
@@ -92,7 +93,8 @@ def run_correct(args) -> None:
     if not links:
         raise UsageError("--links: give at least one rod id")
     statics = Statics(model)
-    res = correct(statics, args.case, links, args.objective)
+    res = correct(statics, args.case, links, args.objective, max_force=args.max_force,
+                  max_stroke=args.max_stroke)
     dofs_pts = [p.node for p in model.precision_points]
     before = {model.node_ids[i]: res.displacements.reshape(-1, model.dim)[i].tolist()
               for i in dofs_pts}
@@ -103,6 +105,10 @@ def run_correct(args) -> None:
            "strokes": dict(zip(res.links, res.strokes.tolist())),
            "energy_before": res.energy_before, "energy_after": res.energy_after,
            "beta": res.beta, "points_before": before, "points_after": after}
+    if res.bounds is not None:
+        out.update(beta_unbounded=res.beta_unbounded,
+                   bounds=dict(zip(res.links, res.bounds.tolist())),
+                   active_bounds=dict(zip(res.links, res.active_bounds)))
     if res.components:
         out["components"] = {c: {"beta": p.beta, "energy_before": p.energy_before,
                                  "energy_after": p.energy_after}
@@ -112,9 +118,16 @@ def run_correct(args) -> None:
         return
     print(f"load case {args.case}, objective {res.objective}: beta = {res.beta:.6g} "
           f"(residual {res.energy_after:.6g} of {res.energy_before:.6g})")
-    print(f"{'link':<8}{'force (N)':>16}{'stroke (m)':>16}")
-    for link, f, e in zip(res.links, res.forces, res.strokes):
-        print(f"{link:<8}{f:16.6e}{e:16.6e}")
+    if res.bounds is None:
+        print(f"{'link':<8}{'force (N)':>16}{'stroke (m)':>16}")
+        for link, f, e in zip(res.links, res.forces, res.strokes):
+            print(f"{link:<8}{f:16.6e}{e:16.6e}")
+    else:
+        print(f"with limits: beta = {res.beta:.6g}, without them {res.beta_unbounded:.6g}")
+        print(f"{'link':<8}{'force (N)':>16}{'stroke (m)':>16}{'bound (N)':>16}  at limit")
+        for link, f, e, b, a in zip(res.links, res.forces, res.strokes, res.bounds,
+                                    res.active_bounds):
+            print(f"{link:<8}{f:16.6e}{e:16.6e}{b:16.6e}  {a or '-'}")
     for node in before:
         b, a = np.linalg.norm(before[node]), np.linalg.norm(after[node])
         pct = f"{100 * a / b:.2f} %" if b > 0 else "n/a"

@@ -13,17 +13,25 @@ the force (N) and the stroke ``e_j = f_j / k_j`` (m).
 Dependent links (a singular ``A``) get the minimum-norm least-squares forces, which reach the
 same minimum; so do fewer precision-point DOFs than links (eqs 28-30). When the load leaves
 nothing to correct (``V = 0``), ``β`` is reported as 0.
+
+Real actuators (:mod:`vgtcore.limits`): with force or stroke limits the forces are bounded,
+``|f_j| ≤ b_j``, and each objective's residual is minimized over that box — the same ``A`` and
+``b`` of eq 26 (energy; ``Wᵀ ξ W`` and ``Wᵀ ξ δ_c`` of the normal equations of eqs 28-30 for the
+points; per component for the component objective), solved by :func:`vgtcore.bounded.box_qp`
+instead of eq 25: the minimum-norm optimum, with the unbounded β beside it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg as la
 
+from .bounded import box_qp
 from .components import build_components, local_rod_vectors
 from .errors import ModelError
+from .limits import Limits
 
 OBJECTIVES = ("energy", "points", "component")
 
@@ -51,7 +59,10 @@ class CorrectionResult:
     ``energy_before``/``energy_after`` are V and v of eq 22 (energy objective), V_m and v_m of
     eqs 29-30 (points objective) or Σ_e V^e and Σ_e v^e (component objective).
     ``displacements`` is δ (length N), ``corrected`` δ* = δ + U f (eq 21,
-    :func:`corrected_displacements`).
+    :func:`corrected_displacements`). With limits (:mod:`vgtcore.limits`): ``bounds`` the
+    bound b_j (N) of each link, ``active_bounds`` per link ``"force"`` or ``"stroke"`` (the
+    limit it sits at) or None, and ``beta_unbounded`` the β without limits; all three are
+    None when no link has a limit.
     """
 
     objective: str
@@ -64,12 +75,20 @@ class CorrectionResult:
     displacements: np.ndarray
     corrected: np.ndarray
     components: dict[str, ComponentCorrection] = field(default_factory=dict)
+    bounds: np.ndarray | None = None
+    active_bounds: tuple[str | None, ...] | None = None
+    beta_unbounded: float | None = None
 
 
-def correct(statics, case: str, links, objective: str = "energy") -> CorrectionResult:
+def correct(statics, case: str, links, objective: str = "energy", max_force=None,
+            max_stroke=None, limits: Limits | None = None) -> CorrectionResult:
     """Correct load case ``case`` with active links ``links`` (rod ids) by ``objective``.
 
     ``statics`` is a :class:`vgtcore.statics.Statics` of the model at configuration m.
+    Limits: ``limits`` (a :class:`~vgtcore.limits.Limits`), else the model's own with
+    ``max_force`` (N) / ``max_stroke`` (m) for every link when given
+    (:meth:`Limits.of <vgtcore.limits.Limits.of>`); a link with a limit makes the
+    correction bounded (module docstring).
     """
     model = statics.model
     if objective not in OBJECTIVES:
@@ -81,14 +100,28 @@ def correct(statics, case: str, links, objective: str = "energy") -> CorrectionR
         raise ModelError(f"{model.source}: an active link is named twice in {', '.join(links)}")
     S = model.rod_indices(links)
     delta = statics.displacements(case)
-    if objective == "energy":
-        return _energy(statics, delta, S, links)
     if objective == "points":
         dofs, weights = model.precision_dofs()
         if dofs.size == 0:
             raise ModelError(f"{model.source}: the points objective needs precision points")
-        return _points(statics, delta, S, links, dofs, weights)
-    return _components(statics, delta, S, links)
+    limits = Limits.of(model, max_force, max_stroke) if limits is None else limits
+
+    def run(bound):
+        if objective == "energy":
+            return _energy(statics, delta, S, links, bound)
+        if objective == "points":
+            return _points(statics, delta, S, links, dofs, weights, bound)
+        return _components(statics, delta, S, links, bound)
+
+    unbounded = run(None)
+    if not limits.limited(S):
+        return unbounded
+    bound = limits.bounds(model, S)
+    result = run(bound)
+    kinds = limits.kinds(model, S)
+    return replace(result, bounds=bound, beta_unbounded=unbounded.beta,
+                   active_bounds=tuple(k if a else None
+                                       for k, a in zip(kinds, result.active_bounds)))
 
 
 def influence_matrix(statics, S: np.ndarray) -> np.ndarray:
@@ -117,6 +150,14 @@ def least_squares_forces(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     return f
 
 
+def bounded_forces(A: np.ndarray, b: np.ndarray, bound: np.ndarray):
+    """The minimum-norm minimizer of ``½ fᵀ A f − bᵀ f`` (whose unbounded minimizer solves
+    ``A f = b``, eq 25) subject to ``|f| ≤ bound``, and which links sit at a bound (int8,
+    ±1 or 0): :func:`vgtcore.bounded.box_qp` on ``(A, −b)``."""
+    result = box_qp(A, -b, bound)
+    return result.forces, result.active
+
+
 def silence_columns(W: np.ndarray, k: np.ndarray) -> np.ndarray:
     """``W`` (n_c, u) with the columns of links that do not move the points set to zero.
 
@@ -131,53 +172,73 @@ def _ratio(after: float, before: float) -> float:
     return after / before if before > 0 else 0.0
 
 
-def _finish(objective, statics, S, links, f, before, after, delta, corrected, **extra):
+def _finish(objective, statics, S, links, f, before, after, delta, corrected, active=None,
+            **extra):
+    """The result; ``active`` (u,) int8 of a bounded solve is kept in ``active_bounds`` until
+    :func:`correct` names the limits."""
     k = statics.k[S]
     return CorrectionResult(objective=objective, links=links, forces=f, strokes=f / k,
                             energy_before=before, energy_after=after,
                             beta=_ratio(after, before), displacements=delta,
-                            corrected=corrected, **extra)
+                            corrected=corrected,
+                            active_bounds=None if active is None else tuple(active.tolist()),
+                            **extra)
 
 
-def _energy(statics, delta, S, links):
+def _solve(A, b, bound):
+    """(f, active): eq 25 (minimum norm), or the bounded forces when ``bound`` is given."""
+    if bound is None:
+        return least_squares_forces(A, b), None
+    return bounded_forces(A, b, bound)
+
+
+def _energy(statics, delta, S, links, bound=None):
     """Whole-structure energy objective: eqs 22-27 with K as the weighting matrix."""
     U = influence_matrix(statics, S)
     K = statics.K
     A = U.T @ (K @ U)
     b = -U.T @ (K @ delta)
-    f = least_squares_forces(A, b)
+    f, active = _solve(A, b, bound)
     corrected = corrected_displacements(statics, delta, S, f, influence=U)
     return _finish("energy", statics, S, links, f, statics.energy(delta),
-                   statics.energy(corrected), delta, corrected)
+                   statics.energy(corrected), delta, corrected, active)
 
 
-def _points(statics, delta, S, links, dofs, weights):
+def _points(statics, delta, S, links, dofs, weights, bound=None):
     """Precision-point objective (eqs 28-30): ``v_m = ½ δ*_cᵀ ξ δ*_c``.
 
     Eq 30 drops the ½; it cancels in β_m = v_m / V_m. With fewer DOFs than links the forces
-    are the minimum-norm ones.
+    are the minimum-norm ones. With a ``bound`` the normal equations ``Wᵀ ξ W f = −Wᵀ ξ δ_c``
+    give the box QP.
     """
     U = influence_matrix(statics, S)
     root = np.sqrt(weights)
     W = silence_columns(U[dofs], statics.k[S])
-    f, *_ = la.lstsq(root[:, None] * W, -root * delta[dofs], cond=1e-12,
-                     lapack_driver="gelsd")
+    active = None
+    if bound is None:
+        f, *_ = la.lstsq(root[:, None] * W, -root * delta[dofs], cond=1e-12,
+                         lapack_driver="gelsd")
+    else:
+        f, active = bounded_forces(W.T @ (weights[:, None] * W), -W.T @ (weights * delta[dofs]),
+                                   bound)
     corrected = corrected_displacements(statics, delta, S, f, influence=U)
     before = 0.5 * float(np.sum(weights * delta[dofs] ** 2))
     after = 0.5 * float(np.sum(weights * corrected[dofs] ** 2))
-    return _finish("points", statics, S, links, f, before, after, delta, corrected)
+    return _finish("points", statics, S, links, f, before, after, delta, corrected, active)
 
 
-def _components(statics, delta, S, links):
+def _components(statics, delta, S, links, bound=None):
     """Component-wise correction (eqs 2-27): each component by the links that lie in it.
 
     For component e, ``δ^e`` in local axes is split into rigid and deformable parts (eq 17);
     ``U^e = k^e⁺ v^e`` (eq 20) is solved in the deformable subspace; ``A^e``, ``b^e`` (eq 26),
-    ``f^e`` (eq 25) and ``v^e`` (eq 22) follow, and β = Σ v^e / Σ V^e. Links in no component
-    (actuators used as links) correct nothing here and get zero force.
+    ``f^e`` (eq 25, or bounded by ``bound``) and ``v^e`` (eq 22) follow, and
+    β = Σ v^e / Σ V^e. Links in no component (actuators used as links) correct nothing here
+    and get zero force.
     """
     model = statics.model
     f = np.zeros(len(S))
+    active = np.zeros(len(S), dtype=np.int8)
     before = after = 0.0
     parts = {}
     for name, comp in build_components(model).items():
@@ -190,9 +251,11 @@ def _components(statics, delta, S, links):
             U_e = comp.pinv_apply(v_e)
             A_e = U_e.T @ comp.k @ U_e
             b_e = -U_e.T @ (comp.k @ d_def)
-            f_e = least_squares_forces(A_e, b_e)
+            f_e, a_e = _solve(A_e, b_e, None if bound is None else bound[mine])
             v_after = comp.energy(d_def + U_e @ f_e)
             f[mine] = f_e
+            if a_e is not None:
+                active[mine] = a_e
         else:
             f_e, v_after = np.zeros(0), V_e
         parts[name] = ComponentCorrection(tuple(links[j] for j in mine), f_e, V_e, v_after,
@@ -204,4 +267,4 @@ def _components(statics, delta, S, links):
     U = influence_matrix(statics, S)  # δ* = what the assembled structure does under f
     corrected = corrected_displacements(statics, delta, S, f, influence=U)
     return _finish("component", statics, S, links, f, before, after, delta, corrected,
-                   components=parts)
+                   None if bound is None else active, components=parts)

@@ -5,10 +5,11 @@ A file holds (TOML shown; JSON takes the same keys)::
 
     name = "warren-8"
     dim = 2
-    [defaults]            # E, A, density, stiffness for rods that give none
+    [defaults]            # E, A, density, stiffness, max_force, max_stroke for rods
+                          # that give none
     [nodes]               # id = [x, y(, z)]
     [[rods]]              # id, nodes, E, A, kind, stiffness, component, density,
-                          # min_length, max_length
+                          # min_length, max_length, max_force, max_stroke
     [supports]            # node = ["x", "y"]
     [[loads]]             # name, forces = {node = [..]}, gravity = [..] (self-weight)
     [[precision_points]]  # node, dofs, weight
@@ -32,9 +33,11 @@ from .types import DIRECTIONS, ROD_KINDS, LoadCase, Model, PrecisionPoint
 
 _TOP_KEYS = {"name", "dim", "description", "defaults", "nodes", "rods", "supports", "loads",
              "precision_points"}
-_DEFAULT_KEYS = {"E", "A", "density", "stiffness"}
+_DEFAULT_KEYS = {"E", "A", "density", "stiffness", "max_force", "max_stroke"}
 _ROD_KEYS = {"id", "nodes", "E", "A", "kind", "stiffness", "component", "density",
-             "min_length", "max_length"}
+             "min_length", "max_length", "max_force", "max_stroke"}
+#: per-rod numbers that may be absent (NaN: no bound, no limit)
+_OPTIONAL = {"min_length", "max_length", "max_force", "max_stroke"}
 _LOAD_KEYS = {"name", "forces", "gravity"}
 _POINT_KEYS = {"node", "dofs", "weight"}
 
@@ -102,13 +105,15 @@ def model_from_dict(data: dict, source: str = "<model>") -> Model:
         stiffness=cols["stiffness"], component=comps, density=cols["density"],
         min_length=cols["min_length"], max_length=cols["max_length"], fixed=fixed,
         loads=loads, precision_points=points, source=source, description=description,
+        max_force=cols["max_force"], max_stroke=cols["max_stroke"],
     )
 
 
 #: per-rod numbers: (key, default when neither the rod nor [defaults] gives it, positive)
 _ROD_NUMBERS = (("E", None, True), ("A", None, True), ("stiffness", 1.0, True),
                 ("density", 0.0, False), ("min_length", math.nan, True),
-                ("max_length", math.nan, True))
+                ("max_length", math.nan, True), ("max_force", math.nan, True),
+                ("max_stroke", math.nan, True))
 
 
 def _rods(v: Checker, rods, defaults: dict, index: dict, coords: np.ndarray):
@@ -173,7 +178,7 @@ def _rod(v: Checker, k: int, rod, defaults: dict, index: dict, seen: list):
             v.fail(where, f"{key} is missing and [defaults] gives none")
         values[key] = v.item_number(value, where, key, positive=positive,
                                     nonnegative=key == "density",
-                                    allow_nan=key.endswith("_length") and key not in rod)
+                                    allow_nan=key in _OPTIONAL and key not in rod)
     return rid, pair, kind, comp, values
 
 
@@ -251,8 +256,9 @@ def model_to_dict(model: Model) -> dict:
             rod["component"] = model.component[i]
         if model.density[i] > 0:
             rod["density"] = float(model.density[i])
-        for key in ("min_length", "max_length"):
-            value = nan_free(getattr(model, key)[i])
+        for key in ("min_length", "max_length", "max_force", "max_stroke"):
+            values = getattr(model, key)
+            value = None if values is None else nan_free(values[i])
             if value is not None:
                 rod[key] = value
         rods.append(rod)

@@ -81,7 +81,9 @@ class Model:
     Arrays: ``coords`` (n_nodes, dim); per rod ``rod_nodes`` (b, 2), ``E``, ``A``,
     ``stiffness`` (s_i of eq 38), ``density``, ``min_length``, ``max_length`` (NaN: no bound);
     ``kind`` and ``component`` are tuples of strings (component ``None``: in no component).
-    ``fixed`` (n_nodes, dim) marks supported directions.
+    ``fixed`` (n_nodes, dim) marks supported directions. ``max_force`` (N, a bound on the
+    link force |f| of eq 25) and ``max_stroke`` (m, a bound on |e|, e = f l / (E A)) per rod,
+    NaN where a rod has no limit, None when the model gives none (:mod:`vgtcore.limits`).
     """
 
     name: str
@@ -103,6 +105,8 @@ class Model:
     precision_points: tuple[PrecisionPoint, ...] = ()
     source: str = "<model>"
     description: str = ""
+    max_force: np.ndarray | None = None
+    max_stroke: np.ndarray | None = None
 
     @cached_property
     def _node_index(self) -> dict:
