@@ -3,7 +3,8 @@
 Per configuration, one factorization of K (eq 1) and the form (Φ, g, 2V) of the objective
 over the candidate rods (:mod:`placement.search.scenarios`), in parallel (joblib), in chunks
 of :data:`CHUNK` configurations, each saved in the checkpoint as soon as it and those before
-it are done.
+it are done. The force bounds of the candidates (the study's and the model's limits at each
+configuration's rod lengths) are cheap and made again on resume.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from placement import parallel
 from placement.campaign.configurations import SolvedConfigurations
 from placement.campaign.study import Study
 from placement.search.lazy import LazyPhi
-from placement.search.scenarios import ScenarioSet, build_scenarios, choose_storage
+from placement.search.scenarios import (ScenarioSet, build_scenarios, candidate_bounds,
+                                        choose_storage)
 
 
 #: configurations per precompute chunk (one checkpoint file each; fixed, so that a run
@@ -63,11 +65,13 @@ def precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar) -
             progress.update(c.stop - c.start)
     rods = np.asarray(study.candidates, dtype=np.intp)
     Phi = np.concatenate([p["Phi"] for p in parts])
+    models = [model.with_coords(x) for x in configs.coords]
     if storage == "lazy":
-        Phi = LazyPhi([model.with_coords(x) for x in configs.coords], rods, study.objective, Phi)
+        Phi = LazyPhi(models, rods, study.objective, Phi)
     return ScenarioSet(objective=study.objective, Phi=Phi,
                        g=np.concatenate([p["g"] for p in parts]),
                        twoV=np.concatenate([p["twoV"] for p in parts]),
                        configurations=configs.names, loads=tuple(l.name for l in study.loads),
                        candidates=candidates, rod_indices=rods,
-                       components=tuple(model.component[i] for i in rods), source=model.source)
+                       components=tuple(model.component[i] for i in rods), source=model.source,
+                       bounds=candidate_bounds(models, rods, study.link_limits()))

@@ -15,6 +15,11 @@ file is needed. Writes (matplotlib, PNG, atomically; 3D trusses in their x-y pro
   evaluations and the reference placement as a dashed line;
 * ``beta_scenarios.png`` — β of each method's placement in every scenario (featured u);
 * ``beta_u.png`` — the objective against the number of links u, per method.
+
+With the residual measure (``measure``/``unit`` columns of ``placements.csv``) the objective
+axes and ``beta_scenarios.png`` show the residual; with a requirement (``requirement``)
+``beta_u.png`` draws it as a line; with force or stroke limits (``links.csv`` has
+``saturated``) ``truss.png`` marks the chosen links that sit at their bound in some scenario.
 """
 
 from __future__ import annotations
@@ -40,7 +45,8 @@ MAGNIFIED_FRACTION = 0.08
 #: columns read as text whatever they look like (ids such as "01" stay as written)
 _TEXT = {c: str for c in ("method", "links", "configuration", "load_set", "worst_configuration",
                           "worst_load_set", "node", "rod", "node_a", "node_b", "kind",
-                          "component", "supported", "objective_kind", "aggregate")}
+                          "component", "supported", "objective_kind", "aggregate",
+                          "measure", "unit", "limit")}
 
 
 def _read(folder: Path, name: str) -> pd.DataFrame:
@@ -84,19 +90,38 @@ def draw_report(folder) -> list[Path]:
         raise ReportError(f"placements.csv: expected one featured row, found {len(featured)}")
     feat = featured.iloc[0]
     shape = _Shape(nodes, rods)
-    label = f"{feat['aggregate']} β over the scenarios ({feat['objective_kind']} objective)"
+    residual = "measure" in placements.columns and feat["measure"] == "residual"
+    what = f"residual ({feat['unit']})" if residual else "β"
+    label = f"{feat['aggregate']} {what} over the scenarios ({feat['objective_kind']} objective)"
+    shape.saturated = _saturated(folder, feat, shape)
     figures = {
         "truss.png": _truss_figure(shape, feat),
         "deformed.png": _deformed_figure(shape, feat),
         "convergence.png": _convergence_figure(history, placements, int(feat["u"]), label),
-        "beta_scenarios.png": _scenario_figure(scenarios, int(feat["u"])),
+        "beta_scenarios.png": _scenario_figure(scenarios, int(feat["u"]),
+                                               feat["unit"] if residual else None),
         "beta_u.png": _u_figure(placements, label),
     }
     return [write_figure(folder / name, fig) for name, fig in figures.items()]
 
 
+def _saturated(folder: Path, feat, shape) -> dict:
+    """{rod id: (scenarios at the bound, scenarios)} of the featured placement's links that
+    sit at their bound in some scenario (``links.csv`` with limits); {} without limits."""
+    path = folder / "links.csv"
+    if not path.is_file():
+        return {}
+    links = _read(folder, "links.csv")
+    if "saturated" not in links.columns:
+        return {}
+    rows = links[(links["method"] == feat["method"]) & (links["u"] == int(feat["u"]))]
+    counts = rows.groupby("link", sort=False)["saturated"].agg(["sum", "size"])
+    return {str(k): (int(s), int(n)) for k, (s, n) in counts.iterrows() if s > 0}
+
+
 class _Shape:
-    """Node coordinates, displacements and rod ends (index pairs) from nodes/rods.csv."""
+    """Node coordinates, displacements and rod ends (index pairs) from nodes/rods.csv;
+    ``saturated`` the chosen links at a limit (:func:`_saturated`)."""
 
     def __init__(self, nodes: pd.DataFrame, rods: pd.DataFrame):
         self.dim = 3 if "z" in nodes.columns else 2
@@ -121,6 +146,7 @@ class _Shape:
         self.candidate = rods["candidate"].astype(bool).to_numpy()
         self.chosen = rods["chosen"].astype(bool).to_numpy()
         self.size = float(np.ptp(self.x, axis=0).max()) or 1.0
+        self.saturated: dict = {}
 
     def segments(self, x: np.ndarray, mask=None) -> np.ndarray:
         ends = self.ends if mask is None else self.ends[mask]
@@ -166,10 +192,18 @@ def _draw_truss(ax, shape: _Shape, x: np.ndarray, labels=True):
     if shape.precision.any():
         ax.plot(x[shape.precision, 0], x[shape.precision, 1], "o", mfc="none", mec="m",
                 ms=10, mew=1.5, label="precision points")
+    at_limit = np.isin(shape.rod_ids, list(shape.saturated)) & shape.chosen
+    if at_limit.any():
+        ax.add_collection(LineCollection(shape.segments(x, at_limit), colors="tab:orange",
+                                         linewidths=1.4, linestyles="dashed",
+                                         label="chosen links at their force/stroke limit"))
     if labels:
         mid = x[shape.ends[shape.chosen]].mean(axis=1)
         for (px, py, *_), rid in zip(mid, shape.rod_ids[shape.chosen]):
-            ax.annotate(rid, (px, py), color="tab:red", fontsize=7, xytext=(3, 3),
+            text = rid
+            if rid in shape.saturated:
+                text += " (at limit in {}/{})".format(*shape.saturated[rid])
+            ax.annotate(text, (px, py), color="tab:red", fontsize=7, xytext=(3, 3),
                         textcoords="offset points")
 
 
@@ -266,19 +300,22 @@ def _method_colors(frame) -> dict:
     return {m: f"C{k % 10}" for k, m in enumerate(methods)}
 
 
-def _scenario_figure(scenarios, u: int) -> Figure:
+def _scenario_figure(scenarios, u: int, unit: str | None = None) -> Figure:
+    """β (or, with ``unit``, the residual) of each method's placement in every scenario."""
     fig = Figure(figsize=(max(6.0, 0.03 * scenarios["scenario"].nunique() + 5), 4.5),
                  layout="constrained")
     ax = fig.add_subplot()
     s = scenarios[scenarios["u"] == u]
     colors = _method_colors(scenarios)
+    column, what = ("beta", "β") if unit is None else ("residual", "residual")
     for method, rows in s.groupby("method", sort=False):
-        ax.plot(rows["scenario"], rows["beta"], "o-", ms=4, lw=1, color=colors[method],
+        ax.plot(rows["scenario"], rows[column], "o-", ms=4, lw=1, color=colors[method],
                 label=method)
     ax.set_xlabel("scenario (configuration × load set)")
-    ax.set_ylabel("β = residual / initial")
+    ax.set_ylabel("β = residual / initial" if unit is None else f"residual after correction "
+                  f"({unit})")
     ax.set_ylim(bottom=0)
-    ax.set_title(f"β of each method's placement in every scenario, u = {u}", fontsize=10)
+    ax.set_title(f"{what} of each method's placement in every scenario, u = {u}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return fig
@@ -292,9 +329,15 @@ def _u_figure(placements, label: str) -> Figure:
         rows = rows.sort_values("u")
         ax.plot(rows["u"], rows["objective"], "s" if method == "reference" else "o-",
                 ms=8 if method == "reference" else 5, color=colors[method], label=method)
+    values = placements["objective"].to_numpy(float)
+    if "requirement" in placements.columns:
+        need = float(placements["requirement"].iloc[0])
+        unit = placements["unit"].iloc[0] if "unit" in placements.columns else ""
+        ax.axhline(need, ls="--", color="k", lw=1.2, label=f"requirement ({need:g} {unit})")
+        values = np.append(values, need)
     ax.set_xlabel("number of active links u")
     ax.set_ylabel(label)
-    _log_if_wide(ax, placements["objective"].to_numpy(float))
+    _log_if_wide(ax, values)
     ax.set_title("Objective against the number of active links", fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)

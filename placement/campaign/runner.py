@@ -52,6 +52,8 @@ class CampaignResult:
             lines.append(f"  {r.method:<12} u = {r.u:<3} objective {r.objective:.6g}  "
                          f"({r.evaluations} evaluations, {r.seconds:.2f} s)  "
                          f"{' '.join(r.links)}")
+        if "requirement" in self.summary:
+            lines.append(f"  requirement: {self.summary['requirement']['message']}")
         pp = self.summary.get("precision_points")
         if pp:
             lines.append(f"  precision points after correction: {pp['percent']:.2f} % of "

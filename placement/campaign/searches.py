@@ -49,7 +49,8 @@ def run_searches(study: Study, scenarios: ScenarioSet, ckpt, n_jobs, bar) -> lis
     runs = [(m, u) for u in study.links for m in study.methods]
     with bar(len(runs), "search") as progress:
         for method, u in runs:
-            problem = Problem(scenarios, u, study.aggregate, study.max_per_component)
+            problem = Problem(scenarios, u, study.aggregate, study.max_per_component,
+                              measure=study.measure)
             name = f"run_{method.replace('+', '_')}_u{u}"
             if ckpt.has(name):
                 result = _load_result(problem, ckpt.load_json(name))
@@ -59,7 +60,8 @@ def run_searches(study: Study, scenarios: ScenarioSet, ckpt, n_jobs, bar) -> lis
             results.append(result)
             progress.update()
     if study.reference is not None:
-        problem = Problem(scenarios, len(study.reference), study.aggregate)
+        problem = Problem(scenarios, len(study.reference), study.aggregate,
+                          measure=study.measure)
         results.append(_reference(problem, study.reference))
     return results
 

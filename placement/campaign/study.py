@@ -14,6 +14,7 @@ A study is a TOML file (documented with a complete example in ``studies/README.m
     backend = "loky"                        # loky | threading | dask
     storage = "auto"                        # auto | dense | lazy: how Φ is held
     candidates = { kinds = ["rod"] }        # or a list of rod ids, or "all"
+    measure = "ratio"                       # ratio | residual (then: require = 1e-4)
     [configurations]                        # one of: files, grid, sequence, trajectory
     grid = { a1 = { steps = 3 }, a2 = [3.0, 3.4] }
     [[loads]]                               # each a load set: a case, scaled or combined
@@ -21,6 +22,8 @@ A study is a TOML file (documented with a complete example in ``studies/README.m
     cases = { tip_down = 1.0, tip_side = 0.5 }
     [ga]                                    # settings of each method, by its name
     population = 40
+    [limits]                                # actuators: max_force, max_stroke, rods = {..}
+    max_force = 5000.0
 
 This module holds the resolved study (:class:`Study`, :class:`LoadSet`,
 :class:`Configurations`); :mod:`placement.campaign.study_reader` reads and validates the
@@ -34,6 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from vgtcore.limits import Limits
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,14 @@ class Study:
     storage: str = "auto"
     max_per_component: int | dict | None = None
     inputs: tuple[Path, ...] = field(default=())
+    limits: dict | None = None
+    measure: str = "ratio"
+    require: float | None = None
+
+    def link_limits(self):
+        """The force and stroke limits of the rods (:class:`vgtcore.limits.Limits`): the
+        model's own, overridden by the study's ``[limits]``."""
+        return Limits.of(self.model, **(self.limits or {}))
 
     @property
     def solver_model(self):

@@ -26,6 +26,7 @@ from vgtcore.reduced import ReducedPair
 from placement.errors import StudyError
 
 from placement.campaign.study import Configurations, LoadSet, Study
+from placement.campaign.study_limits import KEYS as ACTUATOR_KEYS, read_actuator_keys
 from placement.parallel import BACKENDS
 from placement.search.objective import AGGREGATES
 from placement.search.options import parse_options
@@ -39,7 +40,7 @@ CAMPAIGN_KEYS = {"checkpoint_every": 1, "seed": 0}
 
 _TOP = {"name", "description", "model", "reduced", "links", "objective", "aggregate", "methods",
         "seed", "n_jobs", "backend", "storage", "output", "candidates", "configurations", "loads",
-        "reference", "max_per_component", *METHODS}
+        "reference", "max_per_component", *ACTUATOR_KEYS, *METHODS}
 _CONFIG_KINDS = ("files", "grid", "sequence", "trajectory")
 
 
@@ -100,6 +101,7 @@ def study_from_dict(data: dict, path) -> Study:
     configs, files = _configurations(v, data.get("configurations"), model, reduced, base)
     inputs += files
     loads = _loads(v, data.get("loads"), model)
+    actuators = read_actuator_keys(v, data, model)
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
@@ -107,7 +109,7 @@ def study_from_dict(data: dict, path) -> Study:
                  output=output,
                  candidates=candidates, configurations=configs, loads=loads,
                  reference=reference, max_per_component=quota,
-                 inputs=tuple(dict.fromkeys(inputs)))
+                 inputs=tuple(dict.fromkeys(inputs)), **actuators)
 
 
 def _methods(v, data: dict) -> tuple[list[str], dict[str, dict]]:

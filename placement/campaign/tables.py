@@ -3,7 +3,9 @@
 ``placements.csv``, ``scenarios.csv``, ``history.csv``, ``links.csv`` (force and stroke of
 every link in every scenario, 10 significant digits), ``configurations.csv``, ``nodes.csv`` /
 ``rods.csv`` (what the geometry plots need) and ``summary.json``; the columns of each are
-listed in ``docs/campaign.md``.
+listed in ``docs/campaign.md``. A study with the residual measure, force or stroke limits or
+a requirement adds what they need (:mod:`placement.campaign.actuator_tables`); one without
+them writes exactly the tables it wrote before they existed.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from vgtcore.correction import corrected_displacements
 from vgtcore.model import DIRECTIONS
 from vgtcore.statics import Statics
 
+from placement.campaign.actuator_tables import (link_limits_columns, placement_columns,
+                                                 result_keys, scenario_columns, summary_keys)
 from placement.campaign.outputs import plain, write_csv, write_json
 from placement.campaign.study import Study
 from placement.search import SearchResult, ScenarioSet
@@ -48,6 +52,7 @@ def write_outputs(study: Study, out: Path, configs: SolvedConfigurations, scenar
                                                                  factored)[1:])
                   for r in results}
     summary = _summary(study, configs, scenarios, results, featured, points)
+    summary.update(summary_keys(study, scenarios, results, _best_results(results)))
     summary.update({"compute_seconds": seconds, "resumed": resumed})
     if points:
         summary["precision_points"] = {
@@ -75,7 +80,7 @@ def _placements(study: Study, scenarios: ScenarioSet, results: list[SearchResult
             "evaluations": r.evaluations, "scenario_evaluations": r.scenario_evaluations,
             "seconds": r.seconds,
             "seed": "" if seed is None else int(seed.entropy[0]),
-            "featured": r is featured})
+            "featured": r is featured, **placement_columns(study, scenarios, r, worst)})
     return pd.DataFrame(rows)
 
 
@@ -85,7 +90,7 @@ def _scenarios(scenarios: ScenarioSet, results: list[SearchResult]) -> pd.DataFr
     for r in results:
         for k, ((m, l), beta) in enumerate(zip(scenarios.labels, r.per_scenario["beta"])):
             rows.append({"method": r.method, "u": r.u, "scenario": k + 1, "configuration": m,
-                         "load_set": l, "beta": float(beta)})
+                         "load_set": l, "beta": float(beta), **scenario_columns(r, k)})
     return pd.DataFrame(rows)
 
 
@@ -105,6 +110,7 @@ def _summary(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet
             "worst": {"configuration": r.worst[0], "load_set": r.worst[1]},
             "beta_per_scenario": [float(b) for b in r.per_scenario["beta"]],
             **({"precision_points": points[id(r)]} if points else {}),
+            **result_keys(study, scenarios, r),
             "info": r.info}) for r in results],
         "best": _best_per_u(results),
         "featured": {"method": featured.method, "u": featured.u,
@@ -121,15 +127,20 @@ def _featured(results: list[SearchResult], study: Study) -> SearchResult:
     return min(pool, key=lambda r: r.objective)        # first in study order on ties
 
 
-def _best_per_u(results: list[SearchResult]) -> list[dict]:
+def _best_results(results: list[SearchResult]) -> list[SearchResult]:
+    """The best search result of each u (the first in study order on ties), by u."""
     out = []
-    for u in sorted({r.u for r in results}):
+    for u in sorted({r.u for r in results if r.method != "reference"}):
         pool = [r for r in results if r.u == u and r.method != "reference"]
-        best = min(pool, key=lambda r: r.objective)
-        out.append({"u": u, "method": best.method, "objective": best.objective,
-                    "links": list(best.links),
-                    "by_method": {r.method: r.objective for r in results if r.u == u}})
+        out.append(min(pool, key=lambda r: r.objective))
     return out
+
+
+def _best_per_u(results: list[SearchResult]) -> list[dict]:
+    return [{"u": best.u, "method": best.method, "objective": best.objective,
+             "links": list(best.links),
+             "by_method": {r.method: r.objective for r in results if r.u == best.u}}
+            for best in _best_results(results)]
 
 
 def _history(results: list[SearchResult], labels) -> pd.DataFrame:
@@ -178,7 +189,8 @@ def _links(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,
             "configuration": np.repeat(scenarios.configurations, L * u),
             "load_set": np.tile(np.repeat(scenarios.loads, u), M),
             "link": np.tile([scenarios.candidates[p] for p in r.positions], M * L),
-            "force": f.ravel(), "stroke": e.ravel()}))
+            "force": f.ravel(), "stroke": e.ravel(),
+            **link_limits_columns(study, configs, scenarios, r, f)}))
     return pd.concat(frames, ignore_index=True)
 
 

@@ -20,6 +20,13 @@ of the previous ones and is dropped (its row of R is zero). Because g_S lies in 
 (g_S = H_Sᵀ δ with δ = K⁻¹F, or Wᵀξδ_c), dropping dependent columns gives exactly the
 least-squares value g_Sᵀ Φ_SS⁺ g_S — finite, never NaN.
 
+With force or stroke limits (``ScenarioSet.bounds``) each link force is bounded and the
+chunk's items whose unbounded forces leave the box are solved as box QPs
+(:mod:`placement.search.bounded_batch`); without limits that path is never taken. The
+aggregate applies to a *measure* of each scenario (:mod:`placement.search.measures`): β
+itself (``"ratio"``, the default) or the absolute residual (``"residual"``: J, or m for the
+precision points).
+
 Work is cut into chunks of placements so that memory stays bounded; results do not depend on
 the chunking (every operation is elementwise per placement). A lazy scenario set
 (:mod:`placement.search.lazy`) supplies the Φ_SS blocks from its column cache instead of the dense
@@ -35,6 +42,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from placement.errors import PlacementError
+from placement.search.bounded_batch import bound_binding_betas, forces_from_factor
+from placement.search.measures import check_measure, measured
 from placement.search.scenarios import ScenarioSet
 
 AGGREGATES = ("max", "mean")
@@ -56,7 +65,8 @@ def pivot_threshold(diag: np.ndarray, floor) -> np.ndarray:
     return np.maximum(PIVOT_TOL * diag, floor)
 
 
-def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray) -> np.ndarray:
+def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray,
+                           columns: list | None = None) -> np.ndarray:
     """``q = G A⁺ Gᵀ`` (diagonal) for a batch of PSD systems with G in range(A).
 
     ``W`` (u, u + L, *B) holds the augmented rows ``[A | Gᵀ]``: A (u, u) symmetric positive
@@ -65,7 +75,8 @@ def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray) -> np.n
     above ``threshold[k]``, (u, *B), see :func:`pivot_threshold`: a dependent column is
     dropped), ``v = r W[k, k+1:]`` (the factor's column below the pivot, then the forward
     solve ``y_k`` of every load), ``q += y_k²`` and ``W[k+1:, k+1:] −= v vᵀ``.
-    Returns q (L, *B).
+    Returns q (L, *B); ``columns``, when given, gets ``(r, v)`` of every pivot (what the
+    back substitution of the forces needs, :mod:`placement.search.bounded_batch`).
     """
     q = np.zeros(W.shape[1:])[u:]
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -73,6 +84,8 @@ def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray) -> np.n
             d = W[k, k]
             r = np.where(d > threshold[k], 1.0 / np.sqrt(d), 0.0)
             v = W[k, k + 1:] * r
+            if columns is not None:
+                columns.append((r, v))
             q += v[u - k - 1:] ** 2
             if k + 1 < u:
                 W[k + 1:, k + 1:] -= v[: u - k - 1, None] * v[None, :]
@@ -84,28 +97,37 @@ class Evaluation:
     """Result of one batched evaluation of P placements on the M×L scenarios.
 
     ``values`` (P,) the aggregate objective; ``beta`` (P, M, L) per-scenario β (None unless
-    asked for); ``worst`` (P,) the flat index m·L + l of the arg-worst scenario.
+    asked for); ``worst`` (P,) the flat index m·L + l of the arg-worst scenario (by the
+    measure); ``measured`` (P, M, L) the per-scenario measure the aggregate is taken of (β
+    itself for the ratio; None unless asked for).
     """
 
     values: np.ndarray
     worst: np.ndarray
     beta: np.ndarray | None = None
+    measured: np.ndarray | None = None
 
 
 class Objective:
     """The aggregate objective over a :class:`ScenarioSet`, evaluated in batches.
 
-    ``aggregate``: ``"max"`` (worst case) or ``"mean"`` over all scenarios. Counters:
-    ``evaluations`` (placements evaluated on all scenarios) and ``scenario_evaluations``
-    (placement × scenario pairs).
+    ``aggregate``: ``"max"`` (worst case) or ``"mean"`` over all scenarios, of the
+    ``measure``: ``"ratio"`` (β) or ``"residual"`` (:mod:`placement.search.measures`).
+    Counters: ``evaluations`` (placements evaluated on all scenarios),
+    ``scenario_evaluations`` (placement × scenario pairs) and ``bounded_items`` (scenario
+    evaluations in which a force limit bound, solved as a box QP).
     """
 
     def __init__(self, scenarios: ScenarioSet, aggregate: str = "max",
-                 chunk_bytes: int = CHUNK_BYTES):
+                 chunk_bytes: int = CHUNK_BYTES, measure: str = "ratio"):
         if aggregate not in AGGREGATES:
             raise PlacementError(f"unknown aggregate {aggregate!r} (use {', '.join(AGGREGATES)})")
         self.scenarios = scenarios
         self.aggregate = aggregate
+        self.measure = check_measure(measure)
+        self._boundsT = (None if scenarios.bounds is None
+                         else np.ascontiguousarray(scenarios.bounds.T))            # (c, M)
+        self.bounded_items = 0
         self.chunk_bytes = int(chunk_bytes)
         self.n_candidates = scenarios.n_candidates
         self.M, self.L = scenarios.twoV.shape
@@ -131,20 +153,28 @@ class Objective:
         values = np.empty(P)
         worst = np.empty(P, dtype=np.intp)
         beta = np.empty((P, self.M, self.L)) if per_scenario else None
+        meas = (beta if self.measure == "ratio" else np.empty_like(beta)) if per_scenario else None
         step = self.chunk_size(X.shape[1])
         order = (self.scenarios.Phi.visit_order(X) if self._PhiT is None and X.shape[1] > 1
                  else np.arange(P))
+        exact = per_scenario or self.aggregate != "max"
         for start in range(0, P, step):
             part = order[start:start + step]
-            b = self._chunk_beta(X[part])
-            flat = b.reshape(b.shape[0], -1)
+            b = self._chunk_beta(X[part], exact)
+            v = self.measured(b)
+            flat = v.reshape(v.shape[0], -1)
             values[part] = flat.max(axis=1) if self.aggregate == "max" else flat.mean(axis=1)
             worst[part] = flat.argmax(axis=1)
             if per_scenario:
                 beta[part] = b
+                meas[part] = v
         self.evaluations += P
         self.scenario_evaluations += P * self.M * self.L
-        return Evaluation(values=values, worst=worst, beta=beta)
+        return Evaluation(values=values, worst=worst, beta=beta, measured=meas)
+
+    def measured(self, beta: np.ndarray) -> np.ndarray:
+        """The measure (…, M, L) of per-scenario ratios ``beta`` (…, M, L)."""
+        return measured(beta, self.scenarios.twoV, self.scenarios.objective, self.measure)
 
     def drop_one(self, S) -> np.ndarray:
         """Aggregate objective (n,) of the n sets ``S`` without ``S[k]``, k = 0..n−1 (counted
@@ -165,7 +195,7 @@ class Objective:
             pivots = np.diagonal(np.linalg.cholesky(A), axis1=1, axis2=2) ** 2
         except np.linalg.LinAlgError:
             pivots = None
-        if pivots is None or np.any(pivots <= threshold):
+        if pivots is None or np.any(pivots <= threshold) or self._boundsT is not None:
             return self(np.broadcast_to(S, (n, n))[~np.eye(n, dtype=bool)].reshape(n, n - 1))
         C = np.linalg.inv(A)
         G = self.scenarios.g[:, :, S]                                # (M, L, n)
@@ -173,7 +203,7 @@ class Objective:
         q = np.einsum("mli,mli->ml", G, x)[:, :, None] - x ** 2 / np.diagonal(
             C, axis1=1, axis2=2)[:, None, :]                         # (M, L, n)
         beta = np.where(self._corrects[:, :, None], 1.0 - q / self._twoV[:, :, None], 0.0)
-        flat = beta.reshape(-1, n)
+        flat = self.measured(beta.transpose(2, 0, 1)).transpose(1, 2, 0).reshape(-1, n)
         self.evaluations += n
         self.scenario_evaluations += n * self.M * self.L
         return flat.max(axis=0) if self.aggregate == "max" else flat.mean(axis=0)
@@ -182,14 +212,19 @@ class Objective:
         """Per-scenario β (P, M, L) of the placements X (P, u)."""
         return self.evaluate(X, per_scenario=True).beta
 
+    def per_scenario(self, X) -> np.ndarray:
+        """Per-scenario measure (P, M, L) of the placements X (P, u): what is aggregated."""
+        return self.evaluate(X, per_scenario=True).measured
+
     def value(self, positions) -> float:
         """Aggregate objective of one placement (a sequence of candidate positions)."""
         return float(self(np.asarray(positions, dtype=np.intp)[None, :])[0])
 
     def chunk_size(self, u: int) -> int:
         """Placements per chunk so that the temporaries stay within ``chunk_bytes``."""
-        per = 8 * self.M * (3 * u * (u + self.L) + 4 * self.L + 4)
-        return max(1, self.chunk_bytes // per)
+        blocks = 3 if self._boundsT is None else 1      # limits: copies, factor, forces too
+        per = 8 * self.M * (blocks * u * (u + self.L) + 4 * self.L + 4)
+        return max(1, int(self.chunk_bytes // per))
 
     # -- internals ---------------------------------------------------------------------
     def _check(self, X) -> np.ndarray:
@@ -207,16 +242,18 @@ class Objective:
             return self._PhiT[S[:, None], S[None, :]].transpose(2, 0, 1)
         return self.scenarios.Phi.gather(S[:, None])[:, :, 0, :].transpose(2, 0, 1)
 
-    def _chunk_beta(self, X: np.ndarray) -> np.ndarray:
+    def _chunk_beta(self, X: np.ndarray, exact: bool = True) -> np.ndarray:
         """β (P, M, L) of one chunk; halved while a lazy Φ cannot hold its column blocks."""
         if (self._PhiT is None and X.shape[0] > 1 and X.shape[1] > 1
                 and not self.scenarios.Phi.fits(X.T)):
             half = X.shape[0] // 2
-            return np.concatenate([self._chunk_beta(X[:half]), self._chunk_beta(X[half:])])
-        return self._beta(X)
+            return np.concatenate([self._chunk_beta(X[:half], exact),
+                                   self._chunk_beta(X[half:], exact)])
+        return self._beta(X, exact)
 
-    def _beta(self, X: np.ndarray) -> np.ndarray:
-        """β (P, M, L) of placements X (P, u)."""
+    def _beta(self, X: np.ndarray, exact: bool = True) -> np.ndarray:
+        """β (P, M, L) of placements X (P, u); with limits and ``exact`` False, only each
+        placement's worst scenario is sure to be exact (:func:`bound_binding_betas`)."""
         cols = X.T                                                   # (u, P)
         u, P = cols.shape
         W = np.empty((u, u + self.L, P, self.M))
@@ -228,8 +265,26 @@ class Objective:
             W[:, :u] = self.scenarios.Phi.gather(cols)
         W[:, u:] = self._gT[cols].transpose(0, 2, 1, 3)              # g_Sᵀ
         threshold = pivot_threshold(W[np.arange(u), np.arange(u)], self.floor)
+        if self._boundsT is not None:
+            return self._bounded_beta(W, cols, threshold, exact)
         q = semidefinite_reduction(W, u, threshold).transpose(1, 2, 0)
         return np.where(self._corrects, 1.0 - q / self._twoV, 0.0)
+
+    def _bounded_beta(self, W: np.ndarray, cols: np.ndarray, threshold,
+                      exact: bool) -> np.ndarray:
+        """β (P, M, L) with the link forces bounded (:mod:`placement.search.bounded_batch`):
+        the unbounded reduction and its forces, then box QPs where a bound binds — all of
+        them when ``exact``, else those that can decide a placement's worst scenario."""
+        u = cols.shape[0]
+        Phi_SS, g_S = W[:, :u].copy(), W[:, u:].copy()
+        columns = []
+        q = semidefinite_reduction(W, u, threshold, columns).transpose(1, 2, 0)
+        beta = np.where(self._corrects, 1.0 - q / self._twoV, 0.0)
+        f = forces_from_factor(columns, u)                           # (u, L, P, M)
+        self.bounded_items += bound_binding_betas(beta, Phi_SS, g_S, f, self._boundsT[cols],
+                                                  self._twoV, self._corrects,
+                                                  None if exact else self.measured)
+        return beta
 
 
 def noise_floor(scenarios: ScenarioSet) -> np.ndarray:

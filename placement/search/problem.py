@@ -17,6 +17,7 @@ from typing import Mapping
 import numpy as np
 
 from placement.errors import PlacementError
+from placement.search.measures import check_measure
 from placement.search.objective import AGGREGATES, Objective
 from placement.search.scenarios import ScenarioSet
 
@@ -28,13 +29,16 @@ class Problem:
     ``aggregate``: ``"max"`` (worst case over the scenarios) or ``"mean"``;
     ``max_per_component``: at most this many links in any one component (an int), or a
     mapping component name → limit (components not named are free); rods in no component
-    are never limited.
+    are never limited. ``measure``: what is aggregated, ``"ratio"`` (β) or ``"residual"``
+    (:mod:`placement.search.measures`). Force and stroke limits come with the scenario set
+    (``scenarios.bounds``).
     """
 
     scenarios: ScenarioSet
     u: int
     aggregate: str = "max"
     max_per_component: int | Mapping[str, int] | None = None
+    measure: str = "ratio"
 
     def __post_init__(self):
         c, where = self.scenarios.n_candidates, self.scenarios.source
@@ -45,6 +49,7 @@ class Problem:
                                  f"choose 1 to {c} (the number of candidate rods)")
         if self.aggregate not in AGGREGATES:
             raise PlacementError(f"unknown aggregate {self.aggregate!r} (use {', '.join(AGGREGATES)})")
+        check_measure(self.measure)
         if self.scenarios.n_scenarios == 0:
             raise PlacementError(f"{where}: the scenario set is empty")
         group, limit = self._quota_arrays()
@@ -60,7 +65,7 @@ class Problem:
 
     def objective(self, **options) -> Objective:
         """A fresh :class:`Objective` (own counters) for this problem."""
-        return Objective(self.scenarios, self.aggregate, **options)
+        return Objective(self.scenarios, self.aggregate, measure=self.measure, **options)
 
     # -- component quotas --------------------------------------------------------------
     @cached_property

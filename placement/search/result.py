@@ -24,8 +24,9 @@ class SearchResult:
     """Outcome of one placement search.
 
     ``links``: rod ids of the chosen set, sorted; ``positions``: their candidate positions
-    (ascending); ``objective``: the aggregate value; ``per_scenario``: DataFrame of β indexed
-    by (configuration, load); ``worst``: the arg-worst (configuration, load);
+    (ascending); ``objective``: the aggregate value (of the ``measure``); ``per_scenario``:
+    DataFrame of β indexed by (configuration, load), with a ``residual`` column too when the
+    measure is the residual; ``worst``: the arg-worst (configuration, load) by the measure;
     ``evaluations``: placements evaluated on all scenarios; ``scenario_evaluations``:
     placement × scenario pairs; ``seconds``: wall time; ``history``: DataFrame with
     columns iteration, best, mean, evaluations (plus method-specific ones); ``info``:
@@ -45,10 +46,12 @@ class SearchResult:
     history: pd.DataFrame
     info: dict = field(default_factory=dict)
     message: str = ""
+    measure: str = "ratio"
 
     def per_scenario_dict(self) -> dict[tuple[str, str], float]:
-        """``{(configuration, load): β}``."""
-        return {key: float(v) for key, v in self.per_scenario["beta"].items()}
+        """``{(configuration, load): value}`` of the measure (β for the ratio)."""
+        column = "beta" if self.measure == "ratio" else self.measure
+        return {key: float(v) for key, v in self.per_scenario[column].items()}
 
 
 def make_result(problem: Problem, method: str, positions, objective: Objective, started: float,
@@ -59,10 +62,13 @@ def make_result(problem: Problem, method: str, positions, objective: Objective, 
     """
     sc = problem.scenarios
     positions = np.sort(np.asarray(positions, dtype=np.intp))
-    report = Objective(sc, problem.aggregate).evaluate(positions[None, :], per_scenario=True)
+    report = problem.objective().evaluate(positions[None, :], per_scenario=True)
     beta = report.beta[0]
     index = pd.MultiIndex.from_product([sc.configurations, sc.loads], names=["configuration", "load"])
-    per = pd.DataFrame({"beta": beta.ravel()}, index=index)
+    columns = {"beta": beta.ravel()}
+    if problem.measure != "ratio":
+        columns[problem.measure] = report.measured[0].ravel()
+    per = pd.DataFrame(columns, index=index)
     worst = sc.labels[int(report.worst[0])]
     return SearchResult(method=method, u=problem.u,
                         links=tuple(sorted(sc.candidates[i] for i in positions)),
@@ -70,7 +76,7 @@ def make_result(problem: Problem, method: str, positions, objective: Objective, 
                         per_scenario=per, worst=worst, evaluations=objective.evaluations,
                         scenario_evaluations=objective.scenario_evaluations,
                         seconds=time.perf_counter() - started, history=history_frame(history),
-                        info=dict(info or {}), message=message)
+                        info=dict(info or {}), message=message, measure=problem.measure)
 
 
 def history_frame(rows) -> pd.DataFrame:

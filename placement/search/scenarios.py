@@ -9,8 +9,11 @@ whole-structure energy (eqs 22-27), precision points (eqs 28-30) or component-wi
     β_{m,l}(S) = 1 − g_{m,l,S}ᵀ Φ_{m,SS}⁺ g_{m,l,S} / 2V_{m,l}
 
 over the candidate rods. :class:`ScenarioSet` stacks them: ``Phi`` (M, c, c), ``g`` (M, L, c),
-``twoV`` (M, L). It is all that the placement methods consume: plain arrays and labels,
-picklable and cheap to ship to parallel workers.
+``twoV`` (M, L), and with force or stroke limits (:mod:`vgtcore.limits`) the bound of every
+candidate's force in every configuration, ``bounds`` (M, c): ``min(max_force, k_m ·
+max_stroke)`` with the candidate's stiffness k_m = E A / l at configuration m. It is all that
+the placement methods consume: plain arrays and labels, picklable and cheap to ship to
+parallel workers.
 
 Storage: Φ is M·c² doubles. When that would take more than half of the free memory,
 ``storage="auto"`` (the default) builds a lazy set instead (:class:`placement.search.lazy.LazyPhi`:
@@ -34,9 +37,11 @@ from typing import Mapping
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from vgtcore.bounded import box_qp
 from vgtcore.correction import OBJECTIVES
 from vgtcore.errors import ModelError, VGTError
 from vgtcore.influence import Influence, QuadraticForm
+from vgtcore.limits import Limits
 from vgtcore.model import Model
 from vgtcore.statics import Statics
 
@@ -64,7 +69,9 @@ class ScenarioSet:
     :class:`~vgtcore.influence.QuadraticForm` per configuration; ``Phi`` is an array or a
     :class:`~placement.search.lazy.LazyPhi` (``lazy``). Labels: ``configurations``
     (M names), ``loads`` (L names), ``candidates`` (c rod ids, model order),
-    ``rod_indices`` (c model rod indices), ``components`` (c component names or None).
+    ``rod_indices`` (c model rod indices), ``components`` (c component names or None);
+    ``bounds`` (M, c): the bound b_{m,j} (N) of each candidate's force in each configuration
+    (inf: no limit), None when no candidate has a limit (the unbounded correction).
     """
 
     objective: str
@@ -77,6 +84,7 @@ class ScenarioSet:
     rod_indices: np.ndarray
     components: tuple[str | None, ...]
     source: str = "<model>"
+    bounds: np.ndarray | None = None
 
     @property
     def n_configurations(self) -> int:
@@ -114,15 +122,21 @@ class ScenarioSet:
         return self.Phi.submatrix(m, S) if self.lazy else self.Phi[m][np.ix_(S, S)]
 
     def forces(self, m: int, S) -> np.ndarray:
-        """Link forces ``f = −Φ_SS⁺ g_S`` (L, u) of placement S in configuration m (eq 25)."""
+        """Link forces (L, u) of placement S in configuration m: ``f = −Φ_SS⁺ g_S`` (eq 25),
+        or with limits the minimum-norm optimum within ``|f| ≤ bounds[m, S]``
+        (:func:`vgtcore.bounded.box_qp`)."""
         S = np.asarray(S, dtype=np.intp)
+        if self.bounds is not None:
+            return box_qp(self.block(m, S), self.g[m][:, S], self.bounds[m, S]).forces
         form = QuadraticForm(self.block(m, S), self.g[m][:, S], self.twoV[m])
         return form.forces(np.arange(S.size))
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the arrays of the scenario set (a lazy Φ: its full cache)."""
-        return int(self.Phi.nbytes + self.g.nbytes + self.twoV.nbytes + self.rod_indices.nbytes)
+        extra = 0 if self.bounds is None else self.bounds.nbytes
+        return int(self.Phi.nbytes + self.g.nbytes + self.twoV.nbytes + self.rod_indices.nbytes
+                   + extra)
 
     @property
     def memory(self) -> str:
@@ -148,8 +162,12 @@ class ScenarioSet:
 
     def describe(self) -> str:
         storage = (f"Φ on demand, cache up to {self.memory}" if self.lazy else self.memory)
+        limits = ("" if self.bounds is None else
+                  f", link forces bounded ({int(np.isfinite(self.bounds).any(axis=0).sum())} "
+                  f"candidates with a limit)")
         return (f"{self.objective} objective: {self.n_configurations} configuration(s) × "
-                f"{self.n_loads} load set(s), {self.n_candidates} candidate rods, {storage}")
+                f"{self.n_loads} load set(s), {self.n_candidates} candidate rods, {storage}"
+                f"{limits}")
 
 
 def human_bytes(n: int) -> str:
@@ -333,9 +351,18 @@ def choose_storage(storage: str, n_configurations: int, n_candidates: int, n_loa
     return "lazy"
 
 
+def candidate_bounds(models, rods: np.ndarray, limits: Limits) -> np.ndarray | None:
+    """``bounds`` (M, c) of a scenario set: each candidate's force bound at each
+    configuration (``models``: the M configuration models; ``rods``: the c candidate rod
+    indices); None when no candidate has a limit."""
+    if not limits.limited(rods):
+        return None
+    return np.stack([limits.bounds(m, rods) for m in models])
+
+
 def build_scenarios(model: Model, configurations=None, loads=None, objective: str = "energy",
                     candidates=None, exclude=None, n_jobs=None, storage: str = "auto",
-                    cache_bytes: int | None = None) -> ScenarioSet:
+                    cache_bytes: int | None = None, limits: Limits | None = None) -> ScenarioSet:
     """Precompute the scenario set of ``model`` (see the module docstring).
 
     ``configurations``: see :func:`configuration_models`; ``loads``: see :func:`load_sets`;
@@ -343,7 +370,8 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     ``exclude``: see :func:`candidate_rods`; ``n_jobs``: joblib workers (default: all cores);
     ``storage``: ``"auto"``, ``"dense"`` or ``"lazy"`` (:func:`choose_storage`);
     ``cache_bytes``: a lazy set's block cache (default: a quarter of the free memory, see
-    :class:`~placement.search.lazy.LazyPhi`).
+    :class:`~placement.search.lazy.LazyPhi`); ``limits``: the force and stroke limits
+    (:class:`~vgtcore.limits.Limits`, default: the model's own).
     A configuration whose K is singular raises
     :class:`~vgtcore.errors.SingularStructureError` naming it.
     """
@@ -362,7 +390,9 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     Phi, g, twoV = (np.concatenate(arrays) for arrays in zip(*parts))
     if lazy:
         Phi = LazyPhi(models, rods, objective, Phi, cache_bytes)
+    bounds = candidate_bounds(models, rods, Limits.of(model) if limits is None else limits)
     return ScenarioSet(objective=objective, Phi=Phi, g=g, twoV=twoV,
                        configurations=tuple(confs), loads=tuple(sets),
                        candidates=tuple(model.rod_ids[i] for i in rods), rod_indices=rods,
-                       components=tuple(model.component[i] for i in rods), source=model.source)
+                       components=tuple(model.component[i] for i in rods), source=model.source,
+                       bounds=bounds)

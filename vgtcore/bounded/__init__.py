@@ -108,14 +108,17 @@ with one line. The result is never NaN.
 :mod:`~vgtcore.bounded.kernels` (the batched face solve, the KKT scale and tests, the step to
 the box), :mod:`~vgtcore.bounded.active_set` (the vectorized passes),
 :mod:`~vgtcore.bounded.fallback` (the per-item loop), :mod:`~vgtcore.bounded.min_norm` (the
-minimum-norm stage) and :mod:`~vgtcore.bounded.tolerances`.
+minimum-norm stage), :mod:`~vgtcore.bounded.values` (:func:`box_qp_values`: the optimal
+values alone, batch-last, from a given working set: the placement objective's path) and
+:mod:`~vgtcore.bounded.tolerances`.
 """
 
 from .errors import BoxQPError
 from .solver import BoxQPResult, bounded_beta, box_qp, kkt_residual
+from .values import box_qp_values
 from .tolerances import (CHUNK_ENTRIES, CHUNK_ITEMS, FALLBACK_PASSES, INDEFINITE_TOL, KKT_TOL,
                          NEWTON_PASSES, NOISE_TOL, PIVOT_TOL, RANK_TOL, SUSPECT_TOL)
 
-__all__ = ["BoxQPError", "BoxQPResult", "bounded_beta", "box_qp", "kkt_residual",
+__all__ = ["BoxQPError", "BoxQPResult", "bounded_beta", "box_qp", "box_qp_values", "kkt_residual",
            "CHUNK_ENTRIES", "CHUNK_ITEMS", "FALLBACK_PASSES", "INDEFINITE_TOL", "KKT_TOL",
            "NEWTON_PASSES", "NOISE_TOL", "PIVOT_TOL", "RANK_TOL", "SUSPECT_TOL"]

@@ -29,11 +29,14 @@ class OpenItems:
     item has turned to it.
     """
 
-    def __init__(self, AT, bT, cT, floor):
+    def __init__(self, AT, bT, cT, floor, start=None):
         u, n = bT.shape
         self.idx = np.arange(n)
         self.A, self.b, self.c, self.fl = AT, bT, cT, floor
-        self.s = (cT == 0).astype(np.int8)
+        if start is None:
+            self.s = (cT == 0).astype(np.int8)
+        else:                                     # a given working set, on finite bounds
+            self.s = np.where(cT == 0, 1, np.where(np.isfinite(cT), start, 0)).astype(np.int8)
         self.fw = np.zeros((u, n))
         self.primal = np.zeros(n, dtype=bool)
         self.pin = cT == 0
@@ -47,12 +50,15 @@ class OpenItems:
         self.s, self.fw, self.primal = self.s[:, k], self.fw[:, k], self.primal[k]
 
 
-def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0):
+def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0, start=None):
     """The vectorized passes (:mod:`vgtcore.bounded`): projected-Newton passes (release every
     wrong-signed bound, add every violated one) while ``pass ≤ newton``, then the monotone
     primal active-set method for the items still open. Batch-last. Returns
     (f (u, n), singular (n,), passes, the items left for the per-item fallback).
 
+    ``start`` (u, n) int8: the working set of the first pass (default: none, so that the
+    first pass is the unbounded solve of eq 25 and ``singular`` tells a singular A; from a
+    given working set it tells a singular first face, which implies a singular A).
     The convergence test uses the σ of :func:`~vgtcore.bounded.kkt_residual` (see
     :func:`~vgtcore.bounded.kernels.kkt_tests`).
     """
@@ -60,7 +66,7 @@ def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0):
     f = np.zeros((u, n))
     singular = np.zeros(n, dtype=bool)
     rest = []
-    items = OpenItems(AT, bT, cT, floor)
+    items = OpenItems(AT, bT, cT, floor, start)
     passes = 0
     while items.idx.size and passes < cap:
         passes += 1

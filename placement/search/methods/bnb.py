@@ -22,6 +22,16 @@ complement of k rows, ``Ã = Φ_CC − L_{C,R} L_{C,R}ᵀ``, ``g̃ = g_C − L_{
 
 which costs O(k² |R|) per scenario instead of a |C ∪ R|-sized factorization per node.
 
+With force or stroke limits (:mod:`vgtcore.limits`) the bound still holds: f = 0 is feasible
+for every link of a completion that C ∪ T does not use, so the bounded β of C ∪ R is not
+above that of any C ∪ T, T ⊆ R (adding a link never hurts). The Schur form above is the
+*unbounded* value of the pool, which is below the bounded one and so a valid but weaker
+bound; :class:`BoundedPoolBound` takes it first and, for the nodes it does not prune,
+evaluates the bounded value of C ∪ R itself (the batched objective with limits, a box QP of
+|C ∪ R| links per scenario where a limit binds), the larger of the two being the bound.
+Both are in the problem's measure (β, or the residual: each an increasing function of β per
+scenario, so the order of values and bounds is kept).
+
 The search is depth first over batches of nodes, written as an explicit stack so that it
 fits the driver protocol (a step pops one batch: leaves are evaluated, inner nodes bounded,
 pruned, sorted best bound first and their children pushed in batches of ``node_batch``), and
@@ -39,6 +49,7 @@ import numpy as np
 from placement.errors import PlacementError
 from placement.search.driver import SearchMethod
 from placement.search.methods.local import exchange, forward_selection
+from placement.search.measures import measured
 from placement.search.objective import noise_floor, pivot_threshold, semidefinite_reduction
 from placement.search.options import check_options, option
 from placement.search.problem import Problem
@@ -98,6 +109,7 @@ class PoolBound:
     def __init__(self, problem: Problem, order: np.ndarray, chunk_bytes: int = 16 * 2**20):
         sc = problem.scenarios
         self.aggregate = problem.aggregate
+        self.measure = lambda beta: measured(beta, sc.twoV, sc.objective, problem.measure)
         self.c = sc.n_candidates
         self.chunk_bytes = chunk_bytes
         rev = np.asarray(order, dtype=np.intp)[::-1]
@@ -113,11 +125,13 @@ class PoolBound:
 
     def root(self) -> float:
         """The bound of the empty set: every candidate active."""
-        beta = np.where(self.corrects, 1.0 - self.y2[:, :, -1] / self.twoV, 0.0)
+        beta = self.measure(np.where(self.corrects, 1.0 - self.y2[:, :, -1] / self.twoV, 0.0))
         self.evaluations += 1
         return float(beta.max() if self.aggregate == "max" else beta.mean())
 
-    def __call__(self, nodes: np.ndarray) -> np.ndarray:
+    def __call__(self, nodes: np.ndarray, cutoff: float = np.inf) -> np.ndarray:
+        """The bounds (n,) of the nodes (n, k) (``cutoff``: a node whose bound reaches it
+        will be pruned whatever; :class:`BoundedPoolBound` uses it)."""
         nodes = np.asarray(nodes, dtype=np.intp)
         M, L = self.twoV.shape
         per = 8 * M * nodes.shape[1] * (3 * self.c + 2 * L + 4)
@@ -142,8 +156,34 @@ class PoolBound:
         threshold = pivot_threshold(diag.transpose(2, 1, 0), self.floor)
         q = semidefinite_reduction(W, k, threshold).transpose(1, 2, 0)      # (n, M, L)
         q += self.y2[:, :, pool].transpose(2, 0, 1)
-        beta = np.where(self.corrects, 1.0 - q / self.twoV, 0.0).reshape(n, -1)
+        beta = self.measure(np.where(self.corrects, 1.0 - q / self.twoV, 0.0)).reshape(n, -1)
         return beta.max(axis=1) if self.aggregate == "max" else beta.mean(axis=1)
+
+
+class BoundedPoolBound(PoolBound):
+    """The pool bound with force limits (module docstring): the unbounded pool bound, then,
+    for the nodes it leaves below ``cutoff``, the bounded objective of C ∪ R (grouped by
+    pool size, one batched call per size), the larger of the two."""
+
+    def __init__(self, problem: Problem, order: np.ndarray, chunk_bytes: int = 16 * 2**20):
+        super().__init__(problem, order, chunk_bytes)
+        self.order = np.asarray(order, dtype=np.intp)
+        self.pools = problem.objective()                  # its own counters: not the search's
+
+    def root(self) -> float:
+        return max(super().root(), self.pools.value(np.arange(self.c)))
+
+    def __call__(self, nodes: np.ndarray, cutoff: float = np.inf) -> np.ndarray:
+        nodes = np.asarray(nodes, dtype=np.intp)
+        out = super().__call__(nodes)
+        open_ = np.flatnonzero(out < cutoff)
+        last = nodes[open_, -1]
+        for size in np.unique(last):
+            rows = open_[last == size]
+            pool = np.broadcast_to(np.arange(size + 1, self.c), (rows.size, self.c - size - 1))
+            X = np.sort(self.order[np.hstack([nodes[rows], pool])], axis=1)
+            out[rows] = np.maximum(out[rows], self.pools(X))
+        return out
 
 
 def weakest_pool_order(problem: Problem) -> np.ndarray:
@@ -171,7 +211,8 @@ def weakest_pool_order(problem: Problem) -> np.ndarray:
             y = G[:, :, left] * r[:, None, :]                              # (M, L, n)
             qn = q[:, :, None] + y * y
             beta = np.where(corrects[:, :, None], 1.0 - qn / twoV[:, :, None], 0.0)
-            beta = beta.reshape(-1, left.size)
+            beta = measured(beta.transpose(2, 0, 1), sc.twoV, sc.objective,
+                            problem.measure).transpose(1, 2, 0).reshape(-1, left.size)
             k = int(np.argmax(beta.max(axis=0) if problem.aggregate == "max" else beta.mean(axis=0)))
             j = left[k]
             col = A[:, :, j] * r[:, k, None]                               # (M, c)
@@ -240,7 +281,8 @@ class BranchAndBound(SearchMethod):
                                  f"storage='dense'")
         super().__init__(problem, options, n_jobs)
         self.order = weakest_pool_order(problem)
-        self.bound = PoolBound(problem, self.order)
+        bound = PoolBound if problem.scenarios.bounds is None else BoundedPoolBound
+        self.bound = bound(problem, self.order)
 
     def start(self, seed) -> BnbState:
         objective = self.counted(RunState())
@@ -277,7 +319,7 @@ class BranchAndBound(SearchMethod):
             rows = [(state.history.shape[0] + 1, value, float(values.mean()),
                      objective.evaluations, self.bound.evaluations, int(data["leaves"]))]
         elif nodes.shape[0]:
-            bounds = self.bound(nodes)
+            bounds = self.bound(nodes, value - self.options.tol)
             keep = bounds < value - self.options.tol
             data["pruned"] = np.array(int(data["pruned"]) + int(np.sum(~keep)))
             nodes = nodes[keep][np.argsort(bounds[keep], kind="stable")]
