@@ -19,7 +19,8 @@ from placement.errors import ReportError
 #: columns read as text whatever they look like (ids such as "01" stay as written)
 _TEXT = {c: str for c in ("method", "links", "configuration", "load_set", "worst_configuration",
                           "worst_load_set", "node", "rod", "node_a", "node_b", "kind",
-                          "component", "supported", "objective_kind", "aggregate", "link")}
+                          "component", "supported", "objective_kind", "aggregate", "link",
+                          "measure", "unit", "limit")}
 #: integer columns that may be empty
 _INTEGERS = {"seed": "Int64", "worst_scenario": "Int64"}
 
@@ -75,6 +76,9 @@ class Tables:
     def objective_label(self) -> str:
         """The objective's axis label: ``β (energy ratio), worst scenario``."""
         agg = {"max": "worst scenario", "mean": "mean over the scenarios"}
+        if self.featured.get("measure") == "residual":
+            return (f"residual after correction ({self.featured['unit']}), "
+                    f"{agg.get(self.featured['aggregate'], self.featured['aggregate'])}")
         return (f"{beta_label(self.featured['objective_kind'])}, "
                 f"{agg.get(self.featured['aggregate'], self.featured['aggregate'])}")
 

@@ -50,7 +50,7 @@ def run_searches(study: Study, scenarios: ScenarioSet, ckpt, n_jobs, bar) -> lis
     with bar(len(runs), "search") as progress:
         for method, u in runs:
             problem = Problem(scenarios, u, study.aggregate, study.max_per_component,
-                              study.robust)
+                              study.robust, measure=study.measure)
             name = f"run_{method.replace('+', '_')}_u{u}"
             if ckpt.has(name):
                 result = _load_result(problem, ckpt.load_json(name))
@@ -61,7 +61,7 @@ def run_searches(study: Study, scenarios: ScenarioSet, ckpt, n_jobs, bar) -> lis
             progress.update()
     if study.reference is not None:
         problem = Problem(scenarios, len(study.reference), study.aggregate,
-                          robust=study.robust)
+                          robust=study.robust, measure=study.measure)
         results.append(_reference(problem, study.reference))
     return results
 

@@ -15,6 +15,7 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     storage = "auto"                        # auto | dense | lazy: how Φ is held
     candidates = { kinds = ["rod"] }        # or a list of rod ids / groups, or "all"
     robust = "none"                         # or "one-failure": worst over one lost link
+    measure = "ratio"                       # ratio | residual (then: require = 1e-4)
     [configurations]                        # one of: files, grid, sequence, trajectory
     grid = { a1 = { steps = 3 }, a2 = [3.0, 3.4] }
     [[loads]]                               # each a load set: a case, scaled or combined
@@ -22,6 +23,8 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     cases = { tip_down = 1.0, tip_side = 0.5 }
     [ga]                                    # settings of each method, by its name
     population = 40
+    [limits]                                # actuators: max_force, max_stroke, rods = {..}
+    max_force = 5000.0
 
 This module holds the resolved study (:class:`Study`, :class:`LoadSet`,
 :class:`Configurations`); :mod:`placement.campaign.study_reader` reads and validates the
@@ -35,6 +38,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from vgtcore.limits import Limits
 
 
 @dataclass(frozen=True)
@@ -110,6 +115,14 @@ class Study:
     export: tuple[str, ...] = ()
     document: dict = field(default_factory=dict, repr=False)
     in_memory: bool = False
+    limits: dict | None = None
+    measure: str = "ratio"
+    require: float | None = None
+
+    def link_limits(self):
+        """The force and stroke limits of the rods (:class:`vgtcore.limits.Limits`): the
+        model's own, overridden by the study's ``[limits]``."""
+        return Limits.of(self.model, **(self.limits or {}))
 
     @property
     def solver_model(self):

@@ -25,9 +25,11 @@ from vgtcore.validation import Checker, read_text, show
 from vgtcore.reduced import ReducedPair
 
 from placement.errors import StudyError
+from vgtcore.limits import Limits
 
 from placement.campaign.coordinates import read_configurations, read_table
 from placement.campaign.study import Configurations, Study
+from placement.campaign.study_limits import KEYS as ACTUATOR_KEYS, read_actuator_keys
 from placement.campaign.study_loads import read_loads, read_monte_carlo
 from placement.parallel import BACKENDS
 from placement.search.failures import ROBUSTNESS
@@ -45,7 +47,7 @@ CAMPAIGN_KEYS = {"checkpoint_every": 1, "seed": 0}
 TOP_KEYS = {"$schema", "name", "description", "model", "reduced", "links", "objective",
             "aggregate", "methods", "seed", "n_jobs", "backend", "storage", "output",
             "candidates", "configurations", "loads", "reference", "max_per_component",
-            "export", "robust", "monte_carlo", *METHODS}
+            "export", "robust", "monte_carlo", *ACTUATOR_KEYS, *METHODS}
 #: the ways to give configurations (exactly one in a [configurations] table)
 CONFIG_KINDS = ("files", "grid", "sequence", "trajectory")
 #: method options for which a study writes 0 to mean "none" (``stall = 0``: never stop)
@@ -117,6 +119,8 @@ def study_from_dict(data: dict, path, models: dict | None = None,
     loads, model = read_loads(v, data.get("loads"), model)
     monte_carlo = read_monte_carlo(v, data.get("monte_carlo"))
     export = _export(v, data.get("export", []))
+    actuators = read_actuator_keys(v, data, model)
+    _check_combination(v, actuators, robust, loads, model)
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
@@ -125,7 +129,22 @@ def study_from_dict(data: dict, path, models: dict | None = None,
                  candidates=candidates, configurations=configs, loads=loads,
                  reference=reference, max_per_component=quota, robust=robust,
                  monte_carlo=monte_carlo, inputs=tuple(dict.fromkeys(inputs)), export=export,
-                 document=copy.deepcopy(data), in_memory=in_memory)
+                 document=copy.deepcopy(data), in_memory=in_memory, **actuators)
+
+
+def _check_combination(v, actuators: dict, robust: str, loads, model) -> None:
+    """Refuse what is not supported together (yet): force/stroke limits with ``robust`` or
+    with random load sets, and the residual measure with ``robust``."""
+    limited = Limits.of(model, **(actuators["limits"] or {})).any
+    if limited and robust != "none":
+        v.fail("limits", f"force/stroke limits cannot be combined with robust = {robust!r} "
+               f"yet; drop one of them")
+    if limited and any(model.load_case(c).random for s in loads for c in s.cases):
+        v.fail("limits", "force/stroke limits cannot be combined with random load sets yet; "
+               "drop one of them")
+    if actuators["measure"] != "ratio" and robust != "none":
+        v.fail("measure", f"measure = {actuators['measure']!r} cannot be combined with "
+               f"robust = {robust!r} yet (use the ratio measure)")
 
 
 def _objective(v, objective, model) -> str:

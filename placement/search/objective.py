@@ -26,6 +26,15 @@ expectations. With ``robust = "one-failure"`` the value of a placement is the wo
 loss of any one of its links, from the same factorization by Schur complements
 (:mod:`placement.search.failures`).
 
+With force or stroke limits (``ScenarioSet.bounds``) each link force is bounded and the
+chunk's items whose unbounded forces leave the box are solved as box QPs
+(:mod:`placement.search.bounded_batch`); without limits that path is never taken. The
+aggregate applies to a *measure* of each scenario (:mod:`placement.search.measures`): β
+itself (``"ratio"``, the default) or the absolute residual (``"residual"``: J, or m for the
+precision points).
+Limits are not combined with random load sets nor with ``one-failure`` (refused, see
+:func:`check_combination`), nor the residual measure with ``one-failure``.
+
 Work is cut into chunks of placements so that memory stays bounded; results do not depend on
 the chunking (every operation is elementwise per placement). A lazy scenario set
 (:mod:`placement.search.lazy`) supplies the Φ_SS blocks from its column cache instead of the dense
@@ -42,6 +51,8 @@ import numpy as np
 
 from placement.errors import PlacementError
 from placement.search.failures import DOWNDATE_TOL, ROBUSTNESS, drop_each, worst_failure
+from placement.search.bounded_batch import bound_binding_betas, forces_from_factor
+from placement.search.measures import check_measure, measured
 from placement.search.scenarios import ScenarioSet
 
 AGGREGATES = ("max", "mean")
@@ -64,7 +75,8 @@ def pivot_threshold(diag: np.ndarray, floor) -> np.ndarray:
 
 
 def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray,
-                           pivots: np.ndarray | None = None) -> np.ndarray:
+                           pivots: np.ndarray | None = None,
+                           columns: list | None = None) -> np.ndarray:
     """``q = G A⁺ Gᵀ`` (diagonal) for a batch of PSD systems with G in range(A).
 
     ``W`` (u, u + L, *B) holds the augmented rows ``[A | Gᵀ]``: A (u, u) symmetric positive
@@ -73,7 +85,9 @@ def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray,
     above ``threshold[k]``, (u, *B), see :func:`pivot_threshold`: a dependent column is
     dropped), ``v = r W[k, k+1:]`` (the factor's column below the pivot, then the forward
     solve ``y_k`` of every load), ``q += y_k²`` and ``W[k+1:, k+1:] −= v vᵀ``.
-    Returns q (L, *B); ``pivots`` (u, *B), when given, receives every d_k.
+    Returns q (L, *B); ``pivots`` (u, *B), when given, receives every d_k; ``columns``, when
+    given, gets ``(r, v)`` of every pivot (what the back substitution of the forces needs,
+    :mod:`placement.search.bounded_batch`).
     """
     q = np.zeros(W.shape[1:])[u:]
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -83,6 +97,8 @@ def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray,
                 pivots[k] = d
             r = np.where(d > threshold[k], 1.0 / np.sqrt(d), 0.0)
             v = W[k, k + 1:] * r
+            if columns is not None:
+                columns.append((r, v))
             q += v[u - k - 1:] ** 2
             if k + 1 < u:
                 W[k + 1:, k + 1:] -= v[: u - k - 1, None] * v[None, :]
@@ -94,28 +110,32 @@ class Evaluation:
     """Result of one batched evaluation of P placements on the M×L scenarios.
 
     ``values`` (P,) the aggregate objective; ``beta`` (P, M, L) per-scenario β (None unless
-    asked for); ``worst`` (P,) the flat index m·L + l of the arg-worst scenario. Under
-    ``one-failure`` these are of the worst failure, whose index in each placement ``lost``
-    (P,) gives (None when intact).
+    asked for); ``worst`` (P,) the flat index m·L + l of the arg-worst scenario (by the
+    measure). Under ``one-failure`` these are of the worst failure, whose index in each
+    placement ``lost`` (P,) gives (None when intact). ``measured`` (P, M, L) the per-scenario
+    measure the aggregate is taken of (β itself for the ratio; None unless asked for).
     """
 
     values: np.ndarray
     worst: np.ndarray
     beta: np.ndarray | None = None
     lost: np.ndarray | None = None
+    measured: np.ndarray | None = None
 
 
 class Objective:
     """The aggregate objective over a :class:`ScenarioSet`, evaluated in batches.
 
-    ``aggregate``: ``"max"`` (worst case) or ``"mean"`` over all scenarios; ``robust``:
-    ``"none"``, or ``"one-failure"`` (the worst over the loss of any one link,
+    ``aggregate``: ``"max"`` (worst case) or ``"mean"`` over all scenarios, of the
+    ``measure``: ``"ratio"`` (β) or ``"residual"`` (:mod:`placement.search.measures`);
+    ``robust``: ``"none"``, or ``"one-failure"`` (the worst over the loss of any one link,
     :mod:`placement.search.failures`). Counters: ``evaluations`` (placements evaluated on
-    all scenarios) and ``scenario_evaluations`` (placement × scenario pairs).
+    all scenarios), ``scenario_evaluations`` (placement × scenario pairs) and
+    ``bounded_items`` (scenario evaluations in which a force limit bound, solved as a box QP).
     """
 
     def __init__(self, scenarios: ScenarioSet, aggregate: str = "max",
-                 chunk_bytes: int = CHUNK_BYTES, robust: str = "none"):
+                 chunk_bytes: int = CHUNK_BYTES, robust: str = "none", measure: str = "ratio"):
         if aggregate not in AGGREGATES:
             raise PlacementError(f"unknown aggregate {aggregate!r} (use {', '.join(AGGREGATES)})")
         if robust not in ROBUSTNESS:
@@ -123,6 +143,11 @@ class Objective:
         self.scenarios = scenarios
         self.aggregate = aggregate
         self.robust = robust
+        self.measure = check_measure(measure)
+        check_combination(scenarios, robust, self.measure)
+        self._boundsT = (None if scenarios.bounds is None
+                         else np.ascontiguousarray(scenarios.bounds.T))            # (c, M)
+        self.bounded_items = 0
         self.chunk_bytes = int(chunk_bytes)
         self.n_candidates = scenarios.n_candidates
         self.M, self.L = scenarios.twoV.shape
@@ -152,23 +177,28 @@ class Objective:
         worst = np.empty(P, dtype=np.intp)
         lost = np.empty(P, dtype=np.intp) if failing else None
         beta = np.empty((P, self.M, self.L)) if per_scenario else None
+        meas = (beta if self.measure == "ratio" else np.empty_like(beta)) if per_scenario else None
         step = self.chunk_size(X.shape[1] * (2 if failing else 1))
         order = (self.scenarios.Phi.visit_order(X) if self._PhiT is None and X.shape[1] > 1
                  else np.arange(P))
+        exact = per_scenario or self.aggregate != "max"
         for start in range(0, P, step):
             part = order[start:start + step]
-            b = self._chunk_beta(X[part], failing)
+            b = self._chunk_beta(X[part], failing, exact)
             if failing:
                 values[part], lost[part], b, worst[part] = worst_failure(b, self.aggregate)
+                v = b
             else:
-                flat = b.reshape(b.shape[0], -1)
+                v = self.measured(b)
+                flat = v.reshape(v.shape[0], -1)
                 values[part] = flat.max(axis=1) if self.aggregate == "max" else flat.mean(axis=1)
                 worst[part] = flat.argmax(axis=1)
             if per_scenario:
                 beta[part] = b
+                meas[part] = v
         self.evaluations += P
         self.scenario_evaluations += P * self.M * self.L
-        return Evaluation(values=values, worst=worst, beta=beta, lost=lost)
+        return Evaluation(values=values, worst=worst, beta=beta, lost=lost, measured=meas)
 
     def failure_values(self, S):
         """What the placement S (candidate positions) is worth intact and with each of its
@@ -188,6 +218,10 @@ class Objective:
         self.evaluations += X.shape[0]
         self.scenario_evaluations += X.shape[0] * self.M * self.L
         return out
+
+    def measured(self, beta: np.ndarray) -> np.ndarray:
+        """The measure (…, M, L) of per-scenario ratios ``beta`` (…, M, L)."""
+        return measured(beta, self.scenarios.twoV, self.scenarios.objective, self.measure)
 
     def drop_one(self, S) -> np.ndarray:
         """Aggregate objective (n,) of the n sets ``S`` without ``S[k]``, k = 0..n−1 (counted
@@ -210,7 +244,7 @@ class Objective:
             pivots = np.diagonal(np.linalg.cholesky(A), axis1=1, axis2=2) ** 2
         except np.linalg.LinAlgError:
             pivots = None
-        if pivots is None or np.any(pivots <= threshold):
+        if pivots is None or np.any(pivots <= threshold) or self._boundsT is not None:
             return self(np.broadcast_to(S, (n, n))[~np.eye(n, dtype=bool)].reshape(n, n - 1))
         C = np.linalg.inv(A)
         G = self.scenarios.g[:, :, S]                                # (M, C, n)
@@ -219,7 +253,7 @@ class Objective:
             C, axis1=1, axis2=2)[:, None, :]                         # (M, C, n)
         q = self.scenarios.pool(q, axis=1)                           # (M, L, n)
         beta = np.where(self._corrects[:, :, None], 1.0 - q / self._twoV[:, :, None], 0.0)
-        flat = beta.reshape(-1, n)
+        flat = self.measured(beta.transpose(2, 0, 1)).transpose(1, 2, 0).reshape(-1, n)
         self.evaluations += n
         self.scenario_evaluations += n * self.M * self.L
         return flat.max(axis=0) if self.aggregate == "max" else flat.mean(axis=0)
@@ -229,14 +263,19 @@ class Objective:
         ``one-failure``, unless ``intact``)."""
         return self.evaluate(X, per_scenario=True, intact=intact).beta
 
+    def per_scenario(self, X) -> np.ndarray:
+        """Per-scenario measure (P, M, L) of the placements X (P, u): what is aggregated."""
+        return self.evaluate(X, per_scenario=True).measured
+
     def value(self, positions) -> float:
         """Aggregate objective of one placement (a sequence of candidate positions)."""
         return float(self(np.asarray(positions, dtype=np.intp)[None, :])[0])
 
     def chunk_size(self, u: int) -> int:
         """Placements per chunk so that the temporaries stay within ``chunk_bytes``."""
-        per = 8 * self.M * (3 * u * (u + self.C) + 4 * self.C + 4)
-        return max(1, self.chunk_bytes // per)
+        blocks = 3 if self._boundsT is None else 1      # limits: copies, factor, forces too
+        per = 8 * self.M * (blocks * u * (u + self.C) + 4 * self.C + 4)
+        return max(1, int(self.chunk_bytes // per))
 
     # -- internals ---------------------------------------------------------------------
     def _check(self, X) -> np.ndarray:
@@ -254,15 +293,19 @@ class Objective:
             return self._PhiT[S[:, None], S[None, :]].transpose(2, 0, 1)
         return self.scenarios.Phi.gather(S[:, None])[:, :, 0, :].transpose(2, 0, 1)
 
-    def _chunk_beta(self, X: np.ndarray, failing: bool = False) -> np.ndarray:
+    def _chunk_beta(self, X: np.ndarray, failing: bool = False, exact: bool = True) -> np.ndarray:
         """β (P, M, L) of one chunk — (P, u, M, L) with each link lost when ``failing`` —;
         halved while a lazy Φ cannot hold its column blocks."""
         if (self._PhiT is None and X.shape[0] > 1 and X.shape[1] > 1
                 and not self.scenarios.Phi.fits(X.T)):
             half = X.shape[0] // 2
-            return np.concatenate([self._chunk_beta(X[:half], failing),
-                                   self._chunk_beta(X[half:], failing)])
-        return self._failure_beta(X) if failing else self._ratio(self._reduction(X)[0])
+            return np.concatenate([self._chunk_beta(X[:half], failing, exact),
+                                   self._chunk_beta(X[half:], failing, exact)])
+        if failing:
+            return self._failure_beta(X)
+        if self._boundsT is not None:
+            return self._bounded_beta(X, exact)
+        return self._ratio(self._reduction(X)[0])
 
     def _gather(self, X: np.ndarray) -> np.ndarray:
         """``W = [Φ_SS | g_Sᵀ]`` (u, u + C, P, M) of placements X (P, u)."""
@@ -310,6 +353,38 @@ class Objective:
             direct = self._reduction(smaller.reshape(-1, u - 1))[0]     # (C, n·u, M)
             qk[:, :, redo] = direct.reshape(-1, redo.size, u, self.M).transpose(2, 0, 1, 3)
         return self._ratio(qk.transpose(1, 2, 0, 3))                    # (P, u, M, L)
+
+    def _bounded_beta(self, X: np.ndarray, exact: bool) -> np.ndarray:
+        """β (P, M, L) with the link forces bounded (:mod:`placement.search.bounded_batch`):
+        the unbounded reduction and its forces, then box QPs where a bound binds — all of
+        them when ``exact``, else those that can decide a placement's worst scenario (fixed
+        load sets only: C = L)."""
+        W = self._gather(X)
+        cols = X.T
+        u = cols.shape[0]
+        threshold = pivot_threshold(W[np.arange(u), np.arange(u)], self.floor)
+        Phi_SS, g_S = W[:, :u].copy(), W[:, u:].copy()
+        columns = []
+        q = semidefinite_reduction(W, u, threshold, columns=columns).transpose(1, 2, 0)
+        beta = np.where(self._corrects, 1.0 - q / self._twoV, 0.0)
+        f = forces_from_factor(columns, u)                           # (u, L, P, M)
+        self.bounded_items += bound_binding_betas(beta, Phi_SS, g_S, f, self._boundsT[cols],
+                                                  self._twoV, self._corrects,
+                                                  None if exact else self.measured)
+        return beta
+
+
+def check_combination(scenarios: ScenarioSet, robust: str, measure: str) -> None:
+    """Refuse, with one line, what is not supported together: force/stroke limits with
+    random load sets or with ``one-failure``, and the residual measure with ``one-failure``."""
+    if scenarios.bounds is not None:
+        scenarios.check_bounded()
+        if robust != "none":
+            raise PlacementError(f"{scenarios.source}: force/stroke limits cannot be combined "
+                                 f"with robust = {robust!r} yet; drop one of them")
+    if measure != "ratio" and robust != "none":
+        raise PlacementError(f"{scenarios.source}: measure = {measure!r} cannot be combined "
+                             f"with robust = {robust!r} yet (use the ratio measure)")
 
 
 def noise_floor(scenarios: ScenarioSet) -> np.ndarray:

@@ -20,7 +20,8 @@ import numpy as np
 
 from placement.errors import PlacementError
 from placement.search.failures import ROBUSTNESS
-from placement.search.objective import AGGREGATES, Objective
+from placement.search.measures import check_measure
+from placement.search.objective import AGGREGATES, Objective, check_combination
 from placement.search.scenarios import ScenarioSet
 
 
@@ -34,6 +35,9 @@ class Problem:
     are never limited; ``robust``: ``"none"``, or ``"one-failure"`` — a placement is worth
     the worst over the loss of any one of its links (every method optimizes what
     :meth:`objective` returns, so every method honours it).
+    are never limited. ``measure``: what is aggregated, ``"ratio"`` (β) or ``"residual"``
+    (:mod:`placement.search.measures`). Force and stroke limits come with the scenario set
+    (``scenarios.bounds``).
     """
 
     scenarios: ScenarioSet
@@ -41,6 +45,7 @@ class Problem:
     aggregate: str = "max"
     max_per_component: int | Mapping[str, int] | None = None
     robust: str = "none"
+    measure: str = "ratio"
 
     def __post_init__(self):
         c, where = self.scenarios.n_candidates, self.scenarios.source
@@ -53,6 +58,8 @@ class Problem:
             raise PlacementError(f"unknown aggregate {self.aggregate!r} (use {', '.join(AGGREGATES)})")
         if self.robust not in ROBUSTNESS:
             raise PlacementError(f"unknown robust {self.robust!r} (use {', '.join(ROBUSTNESS)})")
+        check_measure(self.measure)
+        check_combination(self.scenarios, self.robust, self.measure)
         if self.scenarios.n_scenarios == 0:
             raise PlacementError(f"{where}: the scenario set is empty")
         group, limit = self._quota_arrays()
@@ -68,7 +75,8 @@ class Problem:
 
     def objective(self, **options) -> Objective:
         """A fresh :class:`Objective` (own counters) for this problem."""
-        return Objective(self.scenarios, self.aggregate, robust=self.robust, **options)
+        return Objective(self.scenarios, self.aggregate, robust=self.robust, measure=self.measure,
+                         **options)
 
     # -- component quotas --------------------------------------------------------------
     @cached_property

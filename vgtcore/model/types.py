@@ -112,6 +112,9 @@ class Model:
     ``alpha`` (b,): thermal expansion coefficients (1/K, NaN: not given; None: none given).
     ``groups``: named sets of rods, ``{name: rod indices}``, usable wherever a list of rods
     is (:meth:`rod_selection`).
+    ``fixed`` (n_nodes, dim) marks supported directions. ``max_force`` (N, a bound on the
+    link force |f| of eq 25) and ``max_stroke`` (m, a bound on |e|, e = f l / (E A)) per rod,
+    NaN where a rod has no limit, None when the model gives none (:mod:`vgtcore.limits`).
     """
 
     name: str
@@ -136,6 +139,8 @@ class Model:
     units: Units = SI
     alpha: np.ndarray | None = None
     groups: dict = field(default_factory=dict)
+    max_force: np.ndarray | None = None
+    max_stroke: np.ndarray | None = None
 
     @cached_property
     def _node_index(self) -> dict:
