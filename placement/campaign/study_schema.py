@@ -20,6 +20,7 @@ from vgtcore.model import ROD_KINDS
 from placement.campaign.study_reader import CAMPAIGN_KEYS, CONFIG_KINDS, ZERO_IS_NONE
 from placement.parallel import BACKENDS
 from placement.search.failures import ROBUSTNESS
+from placement.search.measures import MEASURES
 from placement.search.objective import AGGREGATES
 from placement.search.options import describe
 from placement.search.registry import METHODS
@@ -166,6 +167,23 @@ def _properties() -> dict:
                                                     "exclusiveMaximum": 1}},
                         "description": "the seeded estimate beside every random set's closed "
                                        "form"},
+        "measure": {"enum": list(MEASURES), "default": "ratio",
+                    "description": "what is aggregated: beta (ratio) or the residual after "
+                                   "correction (residual)"},
+        "require": {"type": "number", "exclusiveMinimum": 0,
+                    "description": "the residual every scenario must stay within (needs "
+                                   "measure = \"residual\")"},
+        "limits": {"type": "object", "additionalProperties": False,
+                   "properties": {
+                       "max_force": {"type": "number", "exclusiveMinimum": 0},
+                       "max_stroke": {"type": "number", "exclusiveMinimum": 0},
+                       "rods": {"type": "object", "additionalProperties": {
+                           "type": "object", "additionalProperties": False, "minProperties": 1,
+                           "properties": {
+                               "max_force": {"type": "number", "exclusiveMinimum": 0},
+                               "max_stroke": {"type": "number", "exclusiveMinimum": 0}}}}},
+                   "description": "force and stroke limits replacing the model's (not with "
+                                  "robust or random load sets)"},
     }
     props.update({name: _method(cls) for name, cls in METHODS.items()})
     return props
