@@ -12,11 +12,12 @@ import numpy as np
 
 from vgtcore.correction import OBJECTIVES, correct
 from vgtcore.kinematics import mobility
+from vgtcore.limits import Limits
 from vgtcore.model import DIRECTIONS, load_model, parse_combination
 from vgtcore.random_errors import expected_correction, monte_carlo, random_statics
 from vgtcore.statics import Statics
 
-from vgtcli.console import add_output_flags, emit_json, link_list
+from vgtcli.console import add_limit_arguments, add_output_flags, emit_json, link_list
 from vgtcli.errors import UsageError
 
 
@@ -42,6 +43,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random cases: seed of the Monte Carlo")
     p.add_argument("--quantile", type=float, default=0.95,
                    help="random cases: the quantile of the residual reported")
+    add_limit_arguments(p)
     add_output_flags(p)
     p.set_defaults(func=run_correct)
 
@@ -175,8 +177,13 @@ def run_correct(args) -> None:
     statics = Statics(model)
     cases = parse_combination(model, args.case)
     if any(model.load_case(c).random for c in cases):
+        if Limits.of(model, args.max_force, args.max_stroke).limited(model.rod_indices(links)):
+            raise UsageError(f"{args.case}: force/stroke limits cannot be combined with a "
+                             f"random load case yet (drop --max-force/--max-stroke or the "
+                             f"model's limits)")
         return _random_correct(args, model, statics, links, cases)
-    res = correct(statics, args.case, links, args.objective)
+    res = correct(statics, args.case, links, args.objective, max_force=args.max_force,
+                  max_stroke=args.max_stroke)
     dofs_pts = [p.node for p in model.precision_points]
     before = {model.node_ids[i]: res.displacements.reshape(-1, model.dim)[i].tolist()
               for i in dofs_pts}
@@ -187,6 +194,10 @@ def run_correct(args) -> None:
            "strokes": dict(zip(res.links, res.strokes.tolist())),
            "energy_before": res.energy_before, "energy_after": res.energy_after,
            "beta": res.beta, "points_before": before, "points_after": after}
+    if res.bounds is not None:
+        out.update(beta_unbounded=res.beta_unbounded,
+                   bounds=dict(zip(res.links, res.bounds.tolist())),
+                   active_bounds=dict(zip(res.links, res.active_bounds)))
     if res.components:
         out["components"] = {c: {"beta": p.beta, "energy_before": p.energy_before,
                                  "energy_after": p.energy_after}
@@ -198,9 +209,17 @@ def run_correct(args) -> None:
           f"(residual {res.energy_after:.6g} of {res.energy_before:.6g}"
           f" {model.units.length + '²' if res.objective == 'points' else model.units.energy})")
     units = model.units
-    print(f"{'link':<8}{f'force ({units.force})':>16}{f'stroke ({units.length})':>16}")
-    for link, f, e in zip(res.links, res.forces, res.strokes):
-        print(f"{link:<8}{f:16.6e}{e:16.6e}")
+    force, stroke = f"force ({units.force})", f"stroke ({units.length})"
+    if res.bounds is None:
+        print(f"{'link':<8}{force:>16}{stroke:>16}")
+        for link, f, e in zip(res.links, res.forces, res.strokes):
+            print(f"{link:<8}{f:16.6e}{e:16.6e}")
+    else:
+        print(f"with limits: beta = {res.beta:.6g}, without them {res.beta_unbounded:.6g}")
+        print(f"{'link':<8}{force:>16}{stroke:>16}{f'bound ({units.force})':>16}  at limit")
+        for link, f, e, b, a in zip(res.links, res.forces, res.strokes, res.bounds,
+                                    res.active_bounds):
+            print(f"{link:<8}{f:16.6e}{e:16.6e}{b:16.6e}  {a or '-'}")
     for node in before:
         b, a = math.hypot(*before[node]), math.hypot(*after[node])       # never overflows
         pct = f"{100 * a / b:.2f} %" if b > 0 else "n/a"

@@ -5,8 +5,11 @@ The configurations are the model's own geometry, or node-coordinate files
 ``[nodes]`` table, the ``--json`` output of ``vgt direct`` / ``vgt inverse``, a campaign's
 ``coordinates.csv``); the load sets are every load case, or the ``--case`` values (names or
 combinations such as ``"1.2*dead+1.5*wind"``). Every configuration × load set is a scenario,
-and the chosen method minimizes the worst (or mean) β of eq 27 over them. For plots, tables
-and resumable runs, use a study (``vgt place``).
+and the chosen method minimizes the worst (or mean) β of eq 27 over them — or the absolute
+residual (``--measure residual``), with the link forces bounded by the model's limits or
+``--max-force`` / ``--max-stroke``. ``--require VALUE`` asks how many links are needed: u =
+1, 2, … up to ``-u`` until the best placement keeps the residual within VALUE in every
+scenario. For plots, tables and resumable runs, use a study (``vgt place``).
 """
 
 from __future__ import annotations
@@ -17,14 +20,17 @@ import tomllib
 from tqdm import tqdm
 
 from vgtcore.correction import OBJECTIVES
+from vgtcore.limits import Limits
 from vgtcore.model import load_model, parse_combination
 
 from placement.parallel import BACKENDS
 from placement.search import AGGREGATES, METHODS, Problem, build_scenarios, method_options, search
 from placement.search.failures import ROBUSTNESS
+from placement.search.measures import MEASURES, unit
+from placement.search.requirement import meets, smallest_u
 from placement.search.resources import RESOURCE_KEYS, ResourceLimits
 
-from vgtcli.console import add_output_flags, emit_json, rod_list
+from vgtcli.console import add_limit_arguments, add_output_flags, emit_json, positive_number, rod_list
 from vgtcli.errors import UsageError
 
 
@@ -32,10 +38,18 @@ def register(sub) -> None:
     p = sub.add_parser("search", help="place u active links (every configuration × load set "
                        "a scenario)")
     p.add_argument("model", help="model file (.toml or .json)")
-    p.add_argument("-u", type=int, required=True, help="number of active links")
+    p.add_argument("-u", type=int, required=True, help="number of active links (with "
+                   "--require: the most links tried, from 1 up)")
     p.add_argument("--objective", choices=OBJECTIVES, default="energy")
     p.add_argument("--aggregate", choices=AGGREGATES, default="max",
                    help="worst case (max) or mean over the scenarios")
+    p.add_argument("--measure", choices=MEASURES, default="ratio",
+                   help="what is aggregated: beta (ratio) or the residual after correction "
+                        "(J; m for the points objective)")
+    p.add_argument("--require", type=positive_number, metavar="VALUE",
+                   help="the residual every scenario must stay within (with --measure "
+                        "residual): the fewest links that do it, trying u = 1.. -u")
+    add_limit_arguments(p)
     p.add_argument("--method", choices=METHODS, default="ga")
     p.add_argument("--robust", choices=ROBUSTNESS, default="none",
                    help="one-failure: a placement is worth the worst over the loss of any one "
@@ -159,17 +173,31 @@ def run_search(args) -> None:
     options = _options(args.option)
     method_options(args.method, options, prefix=f"--option {args.method}")   # checked first
     resources = _resource_limits(args.limit)
+    if args.require is not None and args.measure != "residual":
+        raise UsageError("--require: a requirement bounds the residual: give --measure "
+                         "residual")
     model = load_model(args.model)
     configurations = _configurations(model, args.configurations)
+    limits = Limits.of(model, args.max_force, args.max_stroke)
     scenarios = build_scenarios(model, configurations=configurations,
                                 loads=_loads(model, args.case), objective=args.objective,
                                 candidates=_rods(model, args.candidates, "--candidates"),
-                                exclude=_rods(model, args.exclude, "--exclude"), n_jobs=1)
-    problem = Problem(scenarios, args.u, args.aggregate, robust=args.robust)
-    r = search(problem, args.method, seed=args.seed, n_jobs=args.n_jobs,
-               backend=args.backend, scheduler=args.scheduler, progress=_bar(args.quiet),
-               resources=resources, resource_hint="--limit {key}=N",
-               **options)
+                                exclude=_rods(model, args.exclude, "--exclude"), n_jobs=1,
+                                limits=limits)
+    results = []
+    for u in (range(1, args.u + 1) if args.require is not None else (args.u,)):
+        problem = Problem(scenarios, u, args.aggregate, robust=args.robust,
+                          measure=args.measure)
+        results.append(search(problem, args.method, seed=args.seed, n_jobs=args.n_jobs,
+                              backend=args.backend, scheduler=args.scheduler,
+                              progress=_bar(args.quiet), resources=resources,
+                              resource_hint="--limit {key}=N", **options))
+        if args.require is not None and meets(results[-1], args.require):
+            break
+    r = results[-1]
+    units = unit(args.objective, args.measure)
+    required = (None if args.require is None
+                else smallest_u(results, args.require, units))
     values = r.per_scenario_dict()
     if configurations is None:
         per = {load: value for (_, load), value in values.items()}
@@ -182,15 +210,24 @@ def run_search(args) -> None:
            "evaluations": r.evaluations, "seconds": r.seconds}
     if args.robust != "none":
         out.update(robust=args.robust, failures=_failures(problem, r))
+    if args.measure != "ratio":
+        out.update(measure=args.measure, unit=units)
+    if scenarios.bounds is not None:
+        out["bounds"] = dict(zip(r.links, scenarios.bounds[0, r.positions].tolist()))
+    if required is not None:
+        out.update(required=required.record(), requirement={
+            "value": args.require, "unit": units, "message": required.message})
     if args.json:
         emit_json(out)
         return
     where = (f"{len(scenarios.loads)} load cases" if configurations is None else
              f"{scenarios.n_scenarios} scenarios: {scenarios.n_configurations} configurations "
              f"× {scenarios.n_loads} load sets")
+    what = "beta" if args.measure == "ratio" else f"residual ({units})"
     print(f"{model.name}: {args.method} placement of u = {r.u} active links "
-          f"({args.objective} objective, {args.aggregate} over {where}"
-          f"{', ' + args.robust if args.robust != 'none' else ''})")
+          f"({args.objective} objective, {args.aggregate} {what} over {where}"
+          f"{', ' + args.robust if args.robust != 'none' else ''}"
+          f"{', link forces bounded' if scenarios.bounds is not None else ''})")
     print(f"  links      {', '.join(r.links)}")
     print(f"  objective  {r.objective:.6g} (worst: {' / '.join(r.worst) if configurations else r.worst[1]})")
     if r.lower_bound is not None:
@@ -203,5 +240,7 @@ def run_search(args) -> None:
             print(f"  {link} lost{'':<{max(1, 7 - len(link))}}{value:.6g}")
     for (conf, load), value in values.items():
         label = load if configurations is None else f"{conf} / {load}"
-        print(f"  beta {label:<12} {value:.6g}")
+        print(f"  {what.split()[0]} {label:<12} {value:.6g}")
     print(f"  {r.evaluations} evaluations in {r.seconds:.3g} s")
+    if required is not None:
+        print(f"  requirement {args.require:g} {units}: {required.message}")

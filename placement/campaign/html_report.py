@@ -362,20 +362,25 @@ def _links(t: Tables, links) -> str:
     force_col, force_unit = unit_column(links.columns, "force", "links.csv")
     stroke_col, stroke_unit = unit_column(links.columns, "stroke", "links.csv")
     best = best_per_u(t.placements)
+    bounded = "utilization" in links.columns        # force/stroke limits: |f| / b
     rows = []
     for u in sorted(best):
         sub = links[(links["method"] == best[u]) & (links["u"] == u)]
         for link, g in sub.groupby("link", sort=False):
             f, e = g[force_col].abs().to_numpy(float), g[stroke_col].abs().to_numpy(float)
             at = g.iloc[int(np.argmax(f))]
+            util = (g["utilization"].to_numpy(float) if bounded
+                    else f / f.max() if f.max() > 0 else np.zeros_like(f))
             rows.append([u, best[u], link, float(f.max()),
                          f"{at['configuration']} / {at['load_set']}",
-                         float(e.max()), float(np.mean(f / f.max())) if f.max() > 0 else 0.0])
+                         float(e.max()), float(np.mean(util))])
     header = ["u", "method", "link", f"peak |force| ({force_unit})", "at (configuration / "
               "load set)", f"peak |stroke| ({stroke_unit})", "mean utilization"]
+    what = ("|force| over the link's bound (its force or stroke limit, links.csv)"
+            if bounded else "|force| over that peak")
     return (note("Per u, the best placement's links: the largest |force| and |stroke| over "
                  "all scenarios and where the force peaks; utilization in a scenario is "
-                 "|force| over that peak, averaged over the scenarios.")
+                 f"{what}, averaged over the scenarios.")
             + '<div style="max-height: 32em; overflow-y: auto; display: inline-block">'
             + table(header, rows, text_cols=(1, 2, 4), table_id="links-table") + "</div>"
             + _utilization_map(t, links, force_col, force_unit))
@@ -387,8 +392,11 @@ def _utilization_map(t: Tables, links, force_col: str, unit: str) -> str:
     names = list(dict.fromkeys(sub["link"]))
     labels = list(dict.fromkeys(sub["configuration"] + " / " + sub["load_set"]))
     force = sub[force_col].to_numpy(float).reshape(len(labels), len(names)).T
-    peak = np.abs(force).max(axis=1, keepdims=True)
-    util = np.divide(np.abs(force), peak, out=np.zeros_like(force), where=peak > 0)
+    if "utilization" in sub.columns:                # force/stroke limits: |f| / b
+        util = sub["utilization"].to_numpy(float).reshape(len(labels), len(names)).T
+    else:
+        peak = np.abs(force).max(axis=1, keepdims=True)
+        util = np.divide(np.abs(force), peak, out=np.zeros_like(force), where=peak > 0)
     fig = go.Figure(go.Heatmap(z=util, x=labels, y=names, zmin=0, zmax=1, colorscale="Blues",
                                customdata=force, colorbar=dict(title="utilization"),
                                hovertemplate="link %{y}<br>%{x}<br>force %{customdata:.4g} "

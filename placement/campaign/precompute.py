@@ -3,7 +3,8 @@
 Per configuration, one factorization of K (eq 1) and the form (Φ, g, 2V) of the objective
 over the candidate rods (:mod:`placement.search.scenarios`), in parallel (joblib), in chunks
 of :data:`CHUNK` configurations, each saved in the checkpoint as soon as it and those before
-it are done.
+it are done. The force bounds of the candidates (the study's and the model's limits at each
+configuration's rod lengths) are cheap and made again on resume.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from placement import parallel
 from placement.campaign.configurations import SolvedConfigurations
 from placement.campaign.study import Study
 from placement.search.lazy import LazyPhi
-from placement.search.scenarios import ScenarioSet, build_scenarios, choose_storage, column_layout
+from placement.search.scenarios import (ScenarioSet, build_scenarios, candidate_bounds,
+                                        choose_storage, column_layout)
 
 
 #: configurations per precompute chunk (one checkpoint file each; fixed, so that a run
@@ -78,15 +80,17 @@ def precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar,
             progress.update(s.stop - s.start)
     rods = np.asarray(study.candidates, dtype=np.intp)
     Phi = np.concatenate([p["Phi"] for p in parts])
+    models = [model.with_coords(x) for x in configs.coords]
     if storage == "lazy":
-        Phi = LazyPhi([model.with_coords(x) for x in configs.coords], rods, study.objective, Phi)
+        Phi = LazyPhi(models, rods, study.objective, Phi)
     return ScenarioSet(objective=study.objective, Phi=Phi,
                        g=np.concatenate([p["g"] for p in parts]),
                        twoV=np.concatenate([p["twoV"] for p in parts]),
                        configurations=configs.names, loads=tuple(l.name for l in study.loads),
                        candidates=candidates, rod_indices=rods,
                        components=tuple(model.component[i] for i in rods), source=model.source,
-                       error_columns=layout if any(layout) else None)
+                       error_columns=layout if any(layout) else None,
+                       bounds=candidate_bounds(models, rods, study.link_limits()))
 
 
 def joined(study: Study, first: ScenarioSet, then: ScenarioSet, coords: np.ndarray) -> ScenarioSet:
@@ -97,6 +101,7 @@ def joined(study: Study, first: ScenarioSet, then: ScenarioSet, coords: np.ndarr
     Phi = (LazyPhi([study.model.with_coords(x) for x in coords], first.rod_indices,
                    study.objective, diagonal) if first.lazy
            else np.concatenate([first.Phi, then.Phi]))
+    bounds = None if first.bounds is None else np.concatenate([first.bounds, then.bounds])
     return replace(first, Phi=Phi, g=np.concatenate([first.g, then.g]),
-                   twoV=np.concatenate([first.twoV, then.twoV]),
+                   twoV=np.concatenate([first.twoV, then.twoV]), bounds=bounds,
                    configurations=first.configurations + then.configurations)

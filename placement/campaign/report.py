@@ -25,6 +25,10 @@ Writes (matplotlib, PNG, atomically), then the HTML page (:mod:`placement.campai
 * ``beta_u.png`` — the objective against the number of links u (integer ticks), per method.
 * after a refinement, ``refinement.png`` and (two actuators) ``workspace.png``, β over the
   actuator box (:mod:`placement.campaign.refine_plots`).
+
+With the residual measure (``measure``/``unit`` columns of ``placements.csv``) the objective
+axes show the residual; with a requirement (``requirement``) ``beta_u.png`` draws it as a
+line.
 """
 
 from __future__ import annotations
@@ -225,7 +229,13 @@ def u_figure(t: Tables) -> Figure:
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("number of active links u")
     ax.set_ylabel(t.objective_label)
-    _log_if_wide(ax, t.placements["objective"].to_numpy(float))
+    values = t.placements["objective"].to_numpy(float)
+    if "requirement" in t.placements.columns:
+        need = float(t.placements["requirement"].iloc[0])
+        unit = t.placements["unit"].iloc[0] if "unit" in t.placements.columns else ""
+        ax.axhline(need, ls="--", color="k", lw=1.2, label=f"requirement ({need:g} {unit})")
+        values = np.append(values, need)
+    _log_if_wide(ax, values)
     ax.set_title("Objective against the number of active links", fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)

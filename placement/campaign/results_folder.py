@@ -22,7 +22,8 @@ _TEXT = {c: str for c in ("method", "links", "configuration", "load_set", "worst
                           "worst_load_set", "node", "rod", "node_a", "node_b", "kind",
                           "component", "supported", "objective_kind", "aggregate", "link",
                           "source", "status", "reason", "choice", "sampled_links",
-                          "refined_links", "start_configuration", "start_load_set")}
+                          "refined_links", "start_configuration", "start_load_set",
+                          "measure", "unit", "limit")}
 #: integer columns that may be empty
 _INTEGERS = {"seed": "Int64", "worst_scenario": "Int64"}
 
@@ -81,6 +82,9 @@ class Tables:
     def objective_label(self) -> str:
         """The objective's axis label: ``β (energy ratio), worst scenario``."""
         agg = {"max": "worst scenario", "mean": "mean over the scenarios"}
+        if self.featured.get("measure") == "residual":
+            return (f"residual after correction ({self.featured['unit']}), "
+                    f"{agg.get(self.featured['aggregate'], self.featured['aggregate'])}")
         return (f"{beta_label(self.featured['objective_kind'])}, "
                 f"{agg.get(self.featured['aggregate'], self.featured['aggregate'])}")
 

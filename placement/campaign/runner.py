@@ -79,6 +79,8 @@ class CampaignResult:
         if unreachable:
             lines.append(f"  {len(unreachable)} setting(s) skipped: they cannot be assembled "
                          f"(configurations.csv)")
+        if "requirement" in self.summary:
+            lines.append(f"  requirement: {self.summary['requirement']['message']}")
         pp = self.summary.get("precision_points")
         if pp:
             lines.append(f"  precision points after correction: {pp['percent']:.2f} % of "

@@ -57,7 +57,7 @@ def run_searches(study: Study, scenarios: ScenarioSet, ckpt, n_jobs, bar, links=
     with bar(len(runs), "search" + (f" ({tag.strip('_')})" if tag else "")) as progress:
         for method, u in runs:
             problem = Problem(scenarios, u, study.aggregate, study.max_per_component,
-                              study.robust)
+                              study.robust, measure=study.measure)
             name = f"run_{method.replace('+', '_')}_u{u}{tag}"
             record = ckpt.recall_json(name, lambda d, p=problem, m=method: _record_fault(p, m, d))
             if record is not None:
@@ -69,7 +69,7 @@ def run_searches(study: Study, scenarios: ScenarioSet, ckpt, n_jobs, bar, links=
             progress.update()
     if study.reference is not None and links is None:
         problem = Problem(scenarios, len(study.reference), study.aggregate,
-                          robust=study.robust)
+                          robust=study.robust, measure=study.measure)
         results.append(_reference(problem, study.reference))
     return results
 

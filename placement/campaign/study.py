@@ -16,6 +16,7 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     candidates = { kinds = ["rod"] }        # or a list of rod ids / groups, or "all"
     robust = "none"                         # or "one-failure": worst over one lost link
     refine = { rounds = 3, starts = 4, tol = 1e-4 }   # worst configurations between samples
+    measure = "ratio"                       # ratio | residual (then: require = 1e-4)
     [configurations]                        # one of: files, grid, sequence, trajectory, sampling
     grid = { a1 = { steps = 3 }, a2 = [3.0, 3.4] }
     unreachable = "skip"                    # error | skip: settings that cannot be assembled
@@ -24,6 +25,8 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     cases = { tip_down = 1.0, tip_side = 0.5 }
     [ga]                                    # settings of each method, by its name
     population = 40
+    [limits]                                # actuators: max_force, max_stroke, rods = {..}
+    max_force = 5000.0
     [resources]                             # raise a limit checked before any work
     configurations = 200_000                # (placement.search.resources)
 
@@ -39,6 +42,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from vgtcore.limits import Limits
 
 from placement.errors import StudyError
 from placement.campaign.designs import ActuatorBox
@@ -167,6 +172,14 @@ class Study:
     document: dict = field(default_factory=dict, repr=False)
     in_memory: bool = False
     refine: RefineOptions | None = None
+    limits: dict | None = None
+    measure: str = "ratio"
+    require: float | None = None
+
+    def link_limits(self):
+        """The force and stroke limits of the rods (:class:`vgtcore.limits.Limits`): the
+        model's own, overridden by the study's ``[limits]``."""
+        return Limits.of(self.model, **(self.limits or {}))
 
     @property
     def solver_model(self):

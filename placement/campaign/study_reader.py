@@ -24,6 +24,7 @@ from vgtcore.correction import OBJECTIVES
 from vgtcore.export import EXPORT_FORMATS
 from vgtcore.model import Model, load_model
 from vgtcore.validation import Checker, read_text, show
+from vgtcore.limits import Limits
 from vgtcore.reduced import ReducedPair
 
 from placement.errors import StudyError
@@ -32,6 +33,7 @@ from placement.campaign.coordinates import read_configurations, read_table
 from placement.campaign.designs import (DESIGNS, ActuatorBox, box_settings, snake,
                                         trajectory_points)
 from placement.campaign.study import Configurations, RefineOptions, Study
+from placement.campaign.study_limits import KEYS as ACTUATOR_KEYS, read_actuator_keys
 from placement.campaign.study_loads import read_loads, read_monte_carlo
 from placement.parallel import BACKENDS
 from placement.search.failures import ROBUSTNESS
@@ -50,7 +52,8 @@ CAMPAIGN_KEYS = {"checkpoint_every": 1, "seed": 0}
 TOP_KEYS = {"$schema", "name", "description", "model", "reduced", "links", "objective",
             "aggregate", "methods", "seed", "n_jobs", "backend", "storage", "output",
             "candidates", "configurations", "loads", "reference", "max_per_component",
-            "export", "robust", "monte_carlo", "refine", "resources", *METHODS}
+            "export", "robust", "monte_carlo", "refine", "resources", *ACTUATOR_KEYS,
+            *METHODS}
 #: the ways to give configurations (exactly one in a [configurations] table)
 CONFIG_KINDS = ("files", "grid", "sequence", "trajectory", "sampling")
 #: the other keys of a [configurations] table (``n``, ``seed``, ``box``: sampling only)
@@ -135,6 +138,8 @@ def study_from_dict(data: dict, path, models: dict | None = None,
     refine = _refine(v, data.get("refine"), aggregate, configs)
     _check_demands(v, methods, options, links, candidates.size, configs.count, len(loads),
                    storage, resources)
+    actuators = read_actuator_keys(v, data, model)
+    _check_combination(v, actuators, robust, loads, model, refine)
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
@@ -143,7 +148,29 @@ def study_from_dict(data: dict, path, models: dict | None = None,
                  candidates=candidates, configurations=configs, loads=loads,
                  reference=reference, max_per_component=quota, robust=robust, resources=resources,
                  monte_carlo=monte_carlo, inputs=tuple(dict.fromkeys(inputs)), export=export,
-                 document=copy.deepcopy(data), in_memory=in_memory, refine=refine)
+                 document=copy.deepcopy(data), in_memory=in_memory, refine=refine, **actuators)
+
+
+def _check_combination(v, actuators: dict, robust: str, loads, model, refine) -> None:
+    """Refuse what is not supported together (yet): force/stroke limits with ``robust``,
+    with random load sets or with ``refine``, and the residual measure with ``robust`` or
+    ``refine``."""
+    limited = Limits.of(model, **(actuators["limits"] or {})).any
+    if limited and robust != "none":
+        v.fail("limits", f"force/stroke limits cannot be combined with robust = {robust!r} "
+               f"yet; drop one of them")
+    if limited and any(model.load_case(c).random for s in loads for c in s.cases):
+        v.fail("limits", "force/stroke limits cannot be combined with random load sets yet; "
+               "drop one of them")
+    if limited and refine is not None:
+        v.fail("limits", "force/stroke limits cannot be combined with refine yet (refinement "
+               "maximizes the unbounded beta); drop one of them")
+    if actuators["measure"] != "ratio" and robust != "none":
+        v.fail("measure", f"measure = {actuators['measure']!r} cannot be combined with "
+               f"robust = {robust!r} yet (use the ratio measure)")
+    if actuators["measure"] != "ratio" and refine is not None:
+        v.fail("measure", f"measure = {actuators['measure']!r} cannot be combined with "
+               f"refine yet (refinement maximizes beta: use the ratio measure)")
 
 
 def _objective(v, objective, model) -> str:

@@ -23,6 +23,7 @@ from placement.campaign.study_reader import (CAMPAIGN_KEYS, CONFIG_KINDS, UNREAC
                                              ZERO_IS_NONE)
 from placement.parallel import BACKENDS
 from placement.search.failures import ROBUSTNESS
+from placement.search.measures import MEASURES
 from placement.search.resources import RESOURCE_KEYS
 from placement.search.objective import AGGREGATES
 from placement.search.options import describe
@@ -200,6 +201,23 @@ def _properties() -> dict:
                                   for key in RESOURCE_KEYS},
                    "description": "raise (or lower) the limits checked before any work "
                                   "(docs/campaign.md#resource-limits)"},
+        "measure": {"enum": list(MEASURES), "default": "ratio",
+                    "description": "what is aggregated: beta (ratio) or the residual after "
+                                   "correction (residual)"},
+        "require": {"type": "number", "exclusiveMinimum": 0,
+                    "description": "the residual every scenario must stay within (needs "
+                                   "measure = \"residual\")"},
+        "limits": {"type": "object", "additionalProperties": False,
+                   "properties": {
+                       "max_force": {"type": "number", "exclusiveMinimum": 0},
+                       "max_stroke": {"type": "number", "exclusiveMinimum": 0},
+                       "rods": {"type": "object", "additionalProperties": {
+                           "type": "object", "additionalProperties": False, "minProperties": 1,
+                           "properties": {
+                               "max_force": {"type": "number", "exclusiveMinimum": 0},
+                               "max_stroke": {"type": "number", "exclusiveMinimum": 0}}}}},
+                   "description": "force and stroke limits replacing the model's (not with "
+                                  "robust or random load sets)"},
     }
     props.update({name: _method(cls) for name, cls in METHODS.items()})
     return props

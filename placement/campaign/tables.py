@@ -5,7 +5,10 @@ every link in every scenario, 10 significant digits), ``configurations.csv``, ``
 ``rods.csv`` (what the geometry plots need), ``coordinates.csv`` (every configuration's node
 coordinates, :mod:`placement.campaign.coordinates`), ``failures.csv`` and, with random load
 sets, ``random_errors.csv`` (:mod:`placement.campaign.error_tables`), and ``summary.json``;
-the columns of each are listed in ``docs/campaign.md``.
+the columns of each are listed in ``docs/campaign.md``. A study with the residual measure,
+force or stroke limits or a requirement adds what they need
+(:mod:`placement.campaign.actuator_tables`); one without them writes exactly the tables it
+wrote before they existed.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from vgtcore.statics import Statics
 
 from placement.campaign.columns import links_text, with_unit
 from placement.campaign.coordinates import coordinates_frame
+from placement.campaign.actuator_tables import (link_limits_columns, placement_columns,
+                                                 result_keys, scenario_columns, summary_keys)
 from placement.campaign.outputs import plain, write_csv, write_json
 from placement.campaign.study import Study
 from placement.search import SearchResult, ScenarioSet
@@ -81,6 +86,7 @@ def write_outputs(study: Study, out: Path, configs: SolvedConfigurations, scenar
     if refinement is not None:
         summary["refinement"] = refinement_summary(refinement)
     summary.update({"inputs": inputs or {}, "compute_seconds": seconds, "resumed": resumed})
+    summary.update(summary_keys(study, scenarios, results, _best_results(results)))
     if points:
         summary["precision_points"] = {
             "method": featured.method, "u": featured.u, "links": list(featured.links),
@@ -108,7 +114,7 @@ def _placements(study: Study, scenarios: ScenarioSet, results: list[SearchResult
             "evaluations": r.evaluations, "scenario_evaluations": r.scenario_evaluations,
             "seconds": r.seconds,
             "seed": pd.NA if seed is None else int(seed.entropy[0]),
-            "featured": r is featured})
+            "featured": r is featured, **placement_columns(study, scenarios, r, worst)})
     return pd.DataFrame(rows).astype({"seed": "Int64"})
 
 
@@ -118,7 +124,7 @@ def _scenarios(scenarios: ScenarioSet, results: list[SearchResult]) -> pd.DataFr
     for r in results:
         for k, ((m, l), beta) in enumerate(zip(scenarios.labels, r.per_scenario["beta"])):
             rows.append({"method": r.method, "u": r.u, "scenario": k + 1, "configuration": m,
-                         "load_set": l, "beta": float(beta)})
+                         "load_set": l, "beta": float(beta), **scenario_columns(r, k)})
     return pd.DataFrame(rows)
 
 
@@ -142,6 +148,7 @@ def _summary(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet
             "worst": {"configuration": r.worst[0], "load_set": r.worst[1]},
             "beta_per_scenario": _keyed(scenarios.labels, r.per_scenario["beta"]),
             **({"precision_points": points[id(r)]} if points else {}),
+            **result_keys(study, scenarios, r),
             "info": r.info}) for r in results],
         "best": _best_per_u(results),
         "featured": {"method": featured.method, "u": featured.u,
@@ -187,18 +194,25 @@ def _keyed(labels, values) -> dict:
     return out
 
 
+def _best_results(results: list[SearchResult]) -> list[SearchResult]:
+    """The best search result of each u (the first in study order on ties), by u."""
+    out = []
+    for u in sorted({r.u for r in results if r.method != "reference"}):
+        pool = [r for r in results if r.u == u and r.method != "reference"]
+        out.append(min(pool, key=lambda r: r.objective))
+    return out
+
+
 def _best_per_u(results: list[SearchResult]) -> list[dict]:
     """Per u: the best placement, the best lower bound any result of that u proved, and the
     gap between the two."""
     out = []
-    for u in sorted({r.u for r in results}):
-        pool = [r for r in results if r.u == u and r.method != "reference"]
-        best = min(pool, key=lambda r: r.objective)
-        bound = min(best.objective, max(r.lower_bound for r in results if r.u == u))
-        out.append({"u": u, "method": best.method, "objective": best.objective,
+    for best in _best_results(results):
+        bound = min(best.objective, max(r.lower_bound for r in results if r.u == best.u))
+        out.append({"u": best.u, "method": best.method, "objective": best.objective,
                     "lower_bound": bound, "gap": relative_gap(best.objective, bound),
                     "links": list(best.links),
-                    "by_method": {r.method: r.objective for r in results if r.u == u}})
+                    "by_method": {r.method: r.objective for r in results if r.u == best.u}})
     return out
 
 
@@ -259,7 +273,8 @@ def _links(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,
             "load_set": np.tile(np.repeat(scenarios.loads, u), M),
             "link": np.tile([scenarios.candidates[p] for p in r.positions], M * L),
             with_unit("force", model.units.force): f.ravel(),
-            with_unit("stroke", model.units.length): e.ravel(), **spread}))
+            with_unit("stroke", model.units.length): e.ravel(), **spread,
+            **link_limits_columns(study, configs, scenarios, r, f)}))
     return pd.concat(frames, ignore_index=True)
 
 

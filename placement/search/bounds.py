@@ -327,13 +327,17 @@ _ROOT_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 def separable(problem: Problem) -> bool:
     """Whether the block and Lagrangian machinery (facts 2 and 3) is used for ``problem``.
 
-    Not for a scenario set with random load sets (β pools several load columns) nor under
+    Not for a scenario set with random load sets (β pools several load columns), under
     ``robust = "one-failure"`` (a placement is worth its worst lost link, a max over
-    subsets that is not additive over blocks): for those the bounds fall back to the plain
-    pool bound (fact 1, pooled over a random set's columns; under one-failure the lost-link
-    bound of :class:`PoolBound`), whose validity is argued in ``docs/bounds.md``.
+    subsets that is not additive over blocks), with force or stroke limits (a bounded
+    correction's gain is not additive over blocks) nor with the residual measure (the
+    Lagrangian weights are of β): for those the bounds fall back to the plain pool bound
+    (fact 1, pooled over a random set's columns; under one-failure the lost-link bound of
+    :class:`PoolBound`; with limits :class:`BoundedPoolBound`), whose validity is argued in
+    ``docs/bounds.md``.
     """
-    return not problem.scenarios.random and problem.robust == "none"
+    return (not problem.scenarios.random and problem.robust == "none"
+            and problem.scenarios.bounds is None and problem.measure == "ratio")
 
 
 def root_bound(problem: Problem) -> float:
@@ -342,19 +346,20 @@ def root_bound(problem: Problem) -> float:
     The Lagrangian bound at the root (fact 3) over the coupled blocks (fact 2): enumerated
     blocks with exact gains, larger ones by their pool (fact 1), never below 0 (β ≥ 0).
     The same for a lazy scenario set (it reads Φ once to find the blocks). For a problem
-    that is not :func:`separable` (random load sets, one-failure) it is the plain pool
-    bound of the root: the intact aggregate β with every candidate active, q pooled over a
-    random set's columns (a lost link never lowers β, so it bounds the robust value too).
+    that is not :func:`separable` (random load sets, one-failure, limits, the residual
+    measure) it is the plain pool bound of the root: the intact aggregate objective with
+    every candidate active, q pooled over a random set's columns (a lost link never lowers
+    β, so it bounds the robust value too; with limits, f = 0 stays feasible for the links a
+    placement does not use, so every candidate active is not worse than any placement).
     Cached per scenario set, u, aggregate and robustness.
     """
     sc = problem.scenarios
-    key = (problem.u, problem.aggregate, problem.robust)
+    key = (problem.u, problem.aggregate, problem.robust, problem.measure)
     cache = _ROOT_CACHE.setdefault(sc, {})
     if key not in cache:
         if not separable(problem):
             every = np.arange(sc.n_candidates, dtype=np.intp)[None, :]
-            beta = Objective(sc, problem.aggregate).beta(every, intact=True)[0].ravel()
-            bound = beta.max() if problem.aggregate == "max" else beta.mean()
+            bound = problem.objective().evaluate(every, intact=True).values[0]
             cache[key] = max(0.0, float(bound))
             return cache[key]
         enumerated, pooled = split_blocks(coupling_blocks(sc), problem.u, sc.n_scenarios)
@@ -438,11 +443,13 @@ class PoolBound:
                                   np.cumsum(self.y ** 2, axis=2)], axis=2)  # (M, C, n+1)
         self.corrects = sc.twoV > 0
         self.twoV = np.where(self.corrects, sc.twoV, 1.0)
+        self.measured = problem.objective().measured        # β → the problem's measure
 
     def root_betas(self) -> np.ndarray:
-        """β_s (n_s,) with every ranked candidate active."""
+        """The measure of each scenario (n_s,) with every ranked candidate active (β for
+        the ratio measure)."""
         q = self.pool(self.y2[:, :, -1], axis=1)                            # (M, L)
-        return np.where(self.corrects, 1.0 - q / self.twoV, 0.0).ravel()
+        return self.measured(np.where(self.corrects, 1.0 - q / self.twoV, 0.0)).ravel()
 
     def root(self) -> float:
         """The aggregate bound of the empty set: every ranked candidate active."""
@@ -468,9 +475,10 @@ class PoolBound:
     def _aggregate(self, beta: np.ndarray) -> np.ndarray:
         return beta.max(axis=1) if self.aggregate == "max" else beta.mean(axis=1)
 
-    def __call__(self, nodes: np.ndarray) -> np.ndarray:
+    def __call__(self, nodes: np.ndarray, cutoff: float = np.inf) -> np.ndarray:
         """The aggregate bound (n,) of the nodes (n, k) (with the lost-link bound under
-        one-failure)."""
+        one-failure); ``cutoff``: a node whose bound reaches it is pruned whatever (used by
+        :class:`BoundedPoolBound`)."""
         nodes = np.asarray(nodes, dtype=np.intp)
         out = self._aggregate(self.betas(nodes))
         n, k = nodes.shape
@@ -499,4 +507,39 @@ class PoolBound:
             q = semidefinite_reduction(W, k, threshold).transpose(1, 2, 0)  # (n, M, C)
             q = q + self.y2[:, :, pool].transpose(2, 0, 1)
         q = self.pool(q, axis=2)                                            # (n, M, L)
-        return np.where(self.corrects, 1.0 - q / self.twoV, 0.0).reshape(n, -1)
+        return self.measured(np.where(self.corrects, 1.0 - q / self.twoV, 0.0)).reshape(n, -1)
+
+
+class BoundedPoolBound(PoolBound):
+    """The pool bound with force or stroke limits (``ScenarioSet.bounds``).
+
+    f = 0 is feasible for every link of the pool a completion T does not use, so the bounded
+    objective of C ∪ R is not above that of any C ∪ T, T ⊆ R (adding a link never hurts): it
+    is a valid bound. The Schur form of :class:`PoolBound` is the *unbounded* value of the
+    pool, below the bounded one: valid too, but weaker. So every node gets the unbounded pool
+    bound first, and the nodes it leaves below ``cutoff`` the bounded objective of C ∪ R
+    (one batched call per pool size: a box QP of |C ∪ R| links per scenario where a limit
+    binds); the larger of the two is the bound.
+    """
+
+    def __init__(self, problem: Problem, order: np.ndarray, chunk_bytes: int = 16 * 2**20):
+        super().__init__(problem, order, chunk_bytes)
+        self.order = np.asarray(order, dtype=np.intp)
+        self.pools = problem.objective()                  # its own counters: not the search's
+
+    def root(self) -> float:
+        return max(super().root(), self.pools.value(self.order))
+
+    def __call__(self, nodes: np.ndarray, cutoff: float = np.inf) -> np.ndarray:
+        nodes = np.asarray(nodes, dtype=np.intp)
+        out = super().__call__(nodes)
+        if nodes.shape[1] == 0:
+            return np.maximum(out, self.root())
+        open_ = np.flatnonzero(out < cutoff)
+        last = nodes[open_, -1]
+        for rank in np.unique(last):
+            rows = open_[last == rank]
+            pool = np.broadcast_to(np.arange(rank + 1, self.c), (rows.size, self.c - rank - 1))
+            X = np.sort(self.order[np.hstack([nodes[rows], pool])], axis=1)
+            out[rows] = np.maximum(out[rows], self.pools(X))
+        return out

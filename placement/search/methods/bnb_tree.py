@@ -33,9 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from placement.search.bounds import (BlockOptions, PoolBound, base_beta, block_options,
-                                     coupling_blocks, lagrangian_bound, scenario_gains,
-                                     separable, split_blocks)
+from placement.search.bounds import (BlockOptions, BoundedPoolBound, PoolBound, base_beta,
+                                     block_options, coupling_blocks, lagrangian_bound,
+                                     scenario_gains, separable, split_blocks)
 from placement.search.objective import noise_floor, pivot_threshold
 from placement.search.problem import Problem
 
@@ -160,10 +160,12 @@ class Tree:
     (``setup_evaluations`` objective evaluations) and factors the pooled rods' Φ.
 
     A problem that is not :func:`~placement.search.bounds.separable` (random load sets,
-    whose β pools several load columns, or ``robust = "one-failure"``) gets no blocks and no
-    Lagrangian bound: every candidate is one pooled block, branched rod by rod, and a
-    node's bound is the plain pool bound (:class:`~placement.search.bounds.PoolBound`,
-    pooled over a random set's columns, with the lost-link bound under one-failure).
+    whose β pools several load columns, ``robust = "one-failure"``, force or stroke limits,
+    the residual measure) gets no blocks and no Lagrangian bound: every candidate is one
+    pooled block, branched rod by rod, and a node's bound is the plain pool bound
+    (:class:`~placement.search.bounds.PoolBound`, pooled over a random set's columns, with
+    the lost-link bound under one-failure; :class:`~placement.search.bounds.BoundedPoolBound`
+    with limits).
     """
 
     def __init__(self, problem: Problem, block_limit: int, node_batch: int, tol: float):
@@ -184,7 +186,8 @@ class Tree:
         large = np.sort(np.concatenate(pooled)) if pooled else np.zeros(0, dtype=np.intp)
         self.large = (weakest_pool_order(problem, large) if large.size <= RANK_LIMIT
                       else gain_order(problem, large))
-        self.pool = PoolBound(problem, self.large) if large.size else None
+        pool_bound = PoolBound if sc.bounds is None else BoundedPoolBound
+        self.pool = pool_bound(problem, self.large) if large.size else None
         best = np.array([self.options.gain[self.options.of_block(b)].max()
                          for b in range(self.options.n_blocks)])
         self.order = np.lexsort((np.arange(best.size), -best)).astype(np.intp)
@@ -285,7 +288,7 @@ class Tree:
             self._leaves(chosen, out, objective)
             return []
         if k:
-            own = (self.pool(ranks) if self.plain else
+            own = (self.pool(ranks, out.value - self.tol) if self.plain else
                    self.bound(self.pool.betas(ranks), 0, u - k))
             bound = np.maximum(bound, own)
             out.bounds += n
