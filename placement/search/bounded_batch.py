@@ -42,38 +42,86 @@ def forces_from_factor(columns: list, u: int) -> np.ndarray:
     return -np.stack(x)
 
 
-def bound_binding_betas(beta, Phi_SS, g_S, f, bounds, twoV, corrects, screen=None) -> int:
-    """Replace, in place, β (P, M, L) of the items whose unbounded forces leave the box by the
-    bounded β of the box QP; returns how many items were solved.
+def binding_items(beta, Phi_SS, g_S, f, bounds, twoV, corrects, screen=None):
+    """The box QPs of the items whose unbounded forces leave the box, for
+    :class:`BindingItems`: ``(p, m, l, A (u, u, n), b (u, n), c (u, n), start (u, n))``.
 
     ``Phi_SS`` (u, u, P, M) and ``g_S`` (u, L, P, M): the placements' blocks; ``f``
     (u, L, P, M) their unbounded forces; ``bounds`` (u, P, M) the link bounds b_{m,S};
     ``twoV``, ``corrects`` (M, L): 2V (1 where it is 0) and where it is positive.
 
-    ``screen``: for a worst-case aggregate, the measure (β (P, M, L) → measure, monotone in
-    β per scenario). Then only items that can be a placement's worst are solved: scaling the
-    unbounded forces into the box, ``t f`` with ``t = min_j b_j / |f_j|``, is feasible, and
-    ``q(t f) = −q_u (2t − t²)`` (with ``q_u = g_Sᵀ Φ_SS⁺ g_S``) bounds the bounded β from
-    above, ``β ≤ 1 − (1 − β_u)(2t − t²)``, while the unbounded ``β_u`` bounds it from below.
-    An item whose upper bound is not above the placement's largest lower bound cannot raise
-    the worst case and keeps ``β_u``: the maximum over the scenarios, and where it is, stay
-    exact (up to exact ties), the other entries are lower bounds.
+    ``screen``: for a worst-case aggregate, the measure — a function ``(β, m, l)`` of ratios
+    and their scenarios' indices, increasing in β. Then only items that can be a placement's
+    worst are solved. Scaling the unbounded forces into the box, ``f̂ = t f`` with
+    ``t = min_j b_j / |f_j|``, is feasible, and ``q(f̂) = −q_u (2t − t²)`` (with
+    ``q_u = g_Sᵀ Φ_SS⁺ g_S``) bounds q* from above. From below, q is convex, so
+    ``q* ≥ q(f̂) + min_box ∇q(f̂)ᵀ (f − f̂)``, and with ``∇q(f̂) = (1 − t) g_S`` that is
+    ``q* ≥ −t q_u − (1 − t) Σ_j b_j |g_j|``; the unbounded q* ≥ −q_u holds too. So
+
+        max(β_u, 1 − 2 (t q_u + (1 − t) Σ_j b_j |g_j|) / 2V) ≤ β ≤ 1 − (1 − β_u)(2t − t²).
+
+    An item whose upper bound is not above the largest lower bound of its placement's
+    scenarios cannot be the worst case and is not solved (it keeps β_u): the maximum over
+    the scenarios, and where it is, stay exact (up to exact ties), the other entries are
+    lower bounds.
     """
     over = np.abs(f) > bounds[:, None]                                        # (u, L, P, M)
     out = over.any(axis=0).transpose(1, 2, 0) & corrects[None]                # (P, M, L)
-    if screen is not None and out.any():
-        with np.errstate(divide="ignore"):
-            t = np.where(over, bounds[:, None] / np.abs(f), np.inf).min(axis=0)
-        t = np.minimum(t, 1.0).transpose(1, 2, 0)                             # (P, M, L)
-        upper = screen(1.0 - (1.0 - beta) * (2.0 * t - t * t))
-        lower = screen(beta).reshape(beta.shape[0], -1).max(axis=1)
-        out &= upper > lower[:, None, None]
     p, m, l = np.nonzero(out)
-    if p.size == 0:
-        return 0
-    c = bounds[:, p, m]                                                       # (u, n)
-    start = np.where(over[:, l, p, m], np.sign(f[:, l, p, m]), 0).astype(np.int8)
-    value = box_qp_values(Phi_SS[:, :, p, m], g_S[:, l, p, m], c, start,
-                          check=False)                  # blocks of the symmetric Φ, bounds > 0
-    beta[p, m, l] = 1.0 + 2.0 * value / twoV[m, l]
-    return int(p.size)
+    fo, c, oo = f[:, l, p, m], bounds[:, p, m], over[:, l, p, m]              # (u, n)
+    if screen is not None and p.size:
+        with np.errstate(divide="ignore"):
+            t = np.minimum(np.where(oo, c / np.abs(fo), np.inf).min(axis=0), 1.0)
+        reach = 1.0 - beta[p, m, l]                                           # q_u / 2V
+        first = (c * np.abs(g_S[:, l, p, m])).sum(axis=0) / twoV[m, l]        # Σ b|g| / 2V
+        floor = beta.copy()
+        floor[p, m, l] = np.maximum(beta[p, m, l], 1.0 - 2.0 * (t * reach + (1.0 - t) * first))
+        P, M, L = beta.shape
+        scenario = np.arange(M * L)
+        lower = screen(floor.reshape(P, -1), scenario // L, scenario % L).max(axis=1)
+        upper = screen(1.0 - reach * (2.0 * t - t * t), m, l)
+        keep = upper > lower[p]
+        p, m, l, fo, c, oo = p[keep], m[keep], l[keep], fo[:, keep], c[:, keep], oo[:, keep]
+    start = np.where(oo, np.sign(fo), 0).astype(np.int8)
+    return p, m, l, Phi_SS[:, :, p, m], g_S[:, l, p, m], c, start
+
+
+class BindingItems:
+    """The box QPs of one evaluation, gathered over its chunks and solved in one batched call
+    of :func:`vgtcore.bounded.box_qp_values` (few large calls cost less than many small
+    ones: a pass of the vectorized method has a fixed cost in Python per link pair).
+
+    ``twoV`` (M, L): 2V of the scenarios (1 where it is 0). :meth:`add` takes the output of
+    :func:`binding_items` with the evaluation rows of the chunk's placements; :meth:`solve`
+    writes the bounded β into the evaluation's β (P, M, L) and empties the collection;
+    ``full`` says when to solve before going on, so that memory stays bounded.
+    """
+
+    #: items held before :attr:`full` asks for a solve
+    LIMIT = 32_768
+
+    def __init__(self, twoV: np.ndarray):
+        self.twoV = twoV
+        self.parts = []
+        self.size = 0
+
+    @property
+    def full(self) -> bool:
+        return self.size >= self.LIMIT
+
+    def add(self, rows, p, m, l, A, b, c, start) -> None:
+        if p.size:
+            self.parts.append((np.asarray(rows)[p], m, l, A, b, c, start))
+            self.size += p.size
+
+    def solve(self, beta: np.ndarray) -> int:
+        """Solve the collected QPs into ``beta``; returns how many there were."""
+        if not self.parts:
+            return 0
+        rows, m, l = (np.concatenate([part[k] for part in self.parts]) for k in range(3))
+        A, b, c, start = (np.concatenate([part[k] for part in self.parts], axis=-1)
+                          for k in range(3, 7))
+        value = box_qp_values(A, b, c, start, check=False)   # blocks of the symmetric Φ, bounds > 0
+        beta[rows, m, l] = 1.0 + 2.0 * value / self.twoV[m, l]
+        n, self.parts, self.size = rows.size, [], 0
+        return n

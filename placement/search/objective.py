@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from placement.errors import PlacementError
-from placement.search.bounded_batch import bound_binding_betas, forces_from_factor
+from placement.search.bounded_batch import BindingItems, binding_items, forces_from_factor
 from placement.search.measures import check_measure, measured
 from placement.search.scenarios import ScenarioSet
 
@@ -157,10 +157,11 @@ class Objective:
         step = self.chunk_size(X.shape[1])
         order = (self.scenarios.Phi.visit_order(X) if self._PhiT is None and X.shape[1] > 1
                  else np.arange(P))
-        exact = per_scenario or self.aggregate != "max"
+        if self._boundsT is not None:
+            return self._evaluate_bounded(X, order, step, per_scenario)
         for start in range(0, P, step):
             part = order[start:start + step]
-            b = self._chunk_beta(X[part], exact)
+            b = self._chunk_beta(X[part])
             v = self.measured(b)
             flat = v.reshape(v.shape[0], -1)
             values[part] = flat.max(axis=1) if self.aggregate == "max" else flat.mean(axis=1)
@@ -172,9 +173,37 @@ class Objective:
         self.scenario_evaluations += P * self.M * self.L
         return Evaluation(values=values, worst=worst, beta=beta, measured=meas)
 
+    def _evaluate_bounded(self, X, order, step, per_scenario: bool) -> Evaluation:
+        """:meth:`evaluate` with limits: β of every chunk, the box QPs of all chunks solved
+        together (:class:`~placement.search.bounded_batch.BindingItems`), then the aggregate.
+        Unless ``per_scenario`` or the mean is asked for, only the QPs that can decide a
+        placement's worst scenario are solved."""
+        P = X.shape[0]
+        beta = np.empty((P, self.M, self.L))
+        pending = BindingItems(self._twoV)
+        exact = per_scenario or self.aggregate != "max"
+        for start in range(0, P, step):
+            part = order[start:start + step]
+            beta[part] = self._chunk_beta(X[part], exact, pending, part)
+            if pending.full:
+                self.bounded_items += pending.solve(beta)
+        self.bounded_items += pending.solve(beta)
+        meas = self.measured(beta)
+        flat = meas.reshape(P, -1)
+        values = flat.max(axis=1) if self.aggregate == "max" else flat.mean(axis=1)
+        self.evaluations += P
+        self.scenario_evaluations += P * self.M * self.L
+        return Evaluation(values=values, worst=flat.argmax(axis=1),
+                          beta=beta if per_scenario else None,
+                          measured=meas if per_scenario else None)
+
     def measured(self, beta: np.ndarray) -> np.ndarray:
         """The measure (…, M, L) of per-scenario ratios ``beta`` (…, M, L)."""
         return measured(beta, self.scenarios.twoV, self.scenarios.objective, self.measure)
+
+    def _item_measure(self, beta: np.ndarray, m: np.ndarray, l: np.ndarray) -> np.ndarray:
+        """The measure of ratios ``beta`` in the scenarios (m, l) (index arrays beside it)."""
+        return measured(beta, self.scenarios.twoV[m, l], self.scenarios.objective, self.measure)
 
     def drop_one(self, S) -> np.ndarray:
         """Aggregate objective (n,) of the n sets ``S`` without ``S[k]``, k = 0..n−1 (counted
@@ -242,18 +271,22 @@ class Objective:
             return self._PhiT[S[:, None], S[None, :]].transpose(2, 0, 1)
         return self.scenarios.Phi.gather(S[:, None])[:, :, 0, :].transpose(2, 0, 1)
 
-    def _chunk_beta(self, X: np.ndarray, exact: bool = True) -> np.ndarray:
-        """β (P, M, L) of one chunk; halved while a lazy Φ cannot hold its column blocks."""
+    def _chunk_beta(self, X: np.ndarray, exact: bool = True, pending=None,
+                    rows=None) -> np.ndarray:
+        """β (P, M, L) of one chunk; halved while a lazy Φ cannot hold its column blocks.
+        With limits, ``pending`` collects the chunk's box QPs (``rows``: the placements'
+        rows of the evaluation)."""
         if (self._PhiT is None and X.shape[0] > 1 and X.shape[1] > 1
                 and not self.scenarios.Phi.fits(X.T)):
             half = X.shape[0] // 2
-            return np.concatenate([self._chunk_beta(X[:half], exact),
-                                   self._chunk_beta(X[half:], exact)])
-        return self._beta(X, exact)
+            return np.concatenate([
+                self._chunk_beta(X[:half], exact, pending, None if rows is None else rows[:half]),
+                self._chunk_beta(X[half:], exact, pending, None if rows is None else rows[half:])])
+        return self._beta(X, exact, pending, rows)
 
-    def _beta(self, X: np.ndarray, exact: bool = True) -> np.ndarray:
-        """β (P, M, L) of placements X (P, u); with limits and ``exact`` False, only each
-        placement's worst scenario is sure to be exact (:func:`bound_binding_betas`)."""
+    def _beta(self, X: np.ndarray, exact: bool = True, pending=None, rows=None) -> np.ndarray:
+        """β (P, M, L) of placements X (P, u); with limits, the unbounded β with the box QPs
+        where a bound binds left to ``pending`` (:func:`binding_items`)."""
         cols = X.T                                                   # (u, P)
         u, P = cols.shape
         W = np.empty((u, u + self.L, P, self.M))
@@ -266,24 +299,30 @@ class Objective:
         W[:, u:] = self._gT[cols].transpose(0, 2, 1, 3)              # g_Sᵀ
         threshold = pivot_threshold(W[np.arange(u), np.arange(u)], self.floor)
         if self._boundsT is not None:
-            return self._bounded_beta(W, cols, threshold, exact)
+            return self._bounded_beta(W, cols, threshold, exact, pending, rows)
         q = semidefinite_reduction(W, u, threshold).transpose(1, 2, 0)
         return np.where(self._corrects, 1.0 - q / self._twoV, 0.0)
 
-    def _bounded_beta(self, W: np.ndarray, cols: np.ndarray, threshold,
-                      exact: bool) -> np.ndarray:
+    def _bounded_beta(self, W: np.ndarray, cols: np.ndarray, threshold, exact: bool,
+                      pending=None, rows=None) -> np.ndarray:
         """β (P, M, L) with the link forces bounded (:mod:`placement.search.bounded_batch`):
-        the unbounded reduction and its forces, then box QPs where a bound binds — all of
-        them when ``exact``, else those that can decide a placement's worst scenario."""
-        u = cols.shape[0]
+        the unbounded reduction and its forces, and the box QPs where a bound binds — all of
+        them when ``exact``, else those that can decide a placement's worst scenario —
+        added to ``pending``, or solved here when none is given."""
+        u, P = cols.shape
         Phi_SS, g_S = W[:, :u].copy(), W[:, u:].copy()
         columns = []
         q = semidefinite_reduction(W, u, threshold, columns).transpose(1, 2, 0)
         beta = np.where(self._corrects, 1.0 - q / self._twoV, 0.0)
         f = forces_from_factor(columns, u)                           # (u, L, P, M)
-        self.bounded_items += bound_binding_betas(beta, Phi_SS, g_S, f, self._boundsT[cols],
-                                                  self._twoV, self._corrects,
-                                                  None if exact else self.measured)
+        items = binding_items(beta, Phi_SS, g_S, f, self._boundsT[cols], self._twoV,
+                              self._corrects, None if exact else self._item_measure)
+        if pending is None:
+            here = BindingItems(self._twoV)
+            here.add(np.arange(P), *items)
+            self.bounded_items += here.solve(beta)
+        else:
+            pending.add(rows, *items)
         return beta
 
 

@@ -27,7 +27,11 @@ without limits on the same placements, timed in turns with the bounded one (best
 ``slowdown`` = unbounded_rate / batched_rate (the issue's target: at most 5 at u = 4 and 8),
 ``binding_share`` the share of scenario evaluations whose unbounded forces leave the box and
 ``solved_share`` the share the worst-case objective actually solves as QPs (the others cannot
-be a placement's worst scenario). ``peak_mem_mb``: the
+be a placement's worst scenario). The ``points`` rows do the same for the precision-point
+objective (the tip, 2 DOFs) with limits and the residual measure (what a tip requirement
+aggregates, ``measure``), on fewer placements: there Φ_SS has rank 2, any placement of more
+links is singular, almost every item binds, and the worst-case shortcut is what keeps the
+QPs few. ``peak_mem_mb``: the
 process's ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` in MiB when the row's timings are done —
 the high-water mark of the whole process (Python, NumPy, SciPy, the scenario set and the
 placements), not of the objective alone, and cumulative over the rows before it.
@@ -58,6 +62,9 @@ BATCH = {4: 60_000, 8: 20_000, 12: 8_000}     # placements per batched timing
 NAIVE = 10                                     # placements timed naively (× 36 scenarios)
 #: the catalogue actuator of the rows with limits: N and m (paper_vgt_limits.toml)
 MAX_FORCE, MAX_STROKE = 5e3, 1e-4
+#: u of the rows with limits; the precision-point rows (with limits only) and their batches
+LIMITED = (4, 8)
+POINTS_BATCH = {4: 4_000, 8: 2_000}
 
 
 def batched_rate(objective: Objective, X: np.ndarray, repeats: int = 3) -> float:
@@ -120,6 +127,33 @@ def row(models, sc, u: int, X: np.ndarray, seconds: float, objective: Objective,
             "peak_mem_mb": peak_mem_mb()}
 
 
+def limited_row(models, free, bounded, u: int, X: np.ndarray, precompute: float,
+                limits, measure: str) -> dict:
+    """The row of the placements X with limits: the bounded and the unbounded objective timed
+    in turns, the shares of binding and of solved scenario evaluations."""
+    n, S = X.shape[0], free.n_scenarios
+    capped = Objective(bounded, measure=measure)
+    free_seconds, capped_seconds = turns([Objective(free, measure=measure), capped], X)
+    capped.bounded_items = 0
+    capped(X)
+    solved = capped.bounded_items / (n * S)
+    capped.bounded_items = 0
+    capped.beta(X)
+    binding = capped.bounded_items / (n * S)
+    return {**row(models, bounded, u, X, capped_seconds, capped, precompute, limits),
+            "measure": measure, "unbounded_rate": n * S / free_seconds,
+            "slowdown": capped_seconds / free_seconds, "binding_share": binding,
+            "solved_share": solved}
+
+
+def report(r: dict) -> None:
+    print(f"{r['objective']:>6} u = {r['u']:2d} ({r['limits']}): batched {r['batched_rate']:.3g}"
+          f" /s, naive {r['naive_rate']:.3g} /s, speedup {r['speedup']:.3g}, max |Δβ| "
+          f"{r['max_abs_diff']:.2g}" + ("" if r["limits"] == "none" else
+          f"; {r['slowdown']:.2f}x the unbounded time, binding {r['binding_share']:.3f}, "
+          f"solved {r['solved_share']:.4f}") + f"; peak memory {r['peak_mem_mb']:.0f} MiB")
+
+
 def main(quick: bool = False) -> pd.DataFrame:
     full, models = vgt4_configurations()
     t = time.perf_counter()
@@ -127,36 +161,24 @@ def main(quick: bool = False) -> pd.DataFrame:
     precompute = time.perf_counter() - t
     print(f"{sc.describe()}; precompute {precompute:.2f} s")
     limits = Limits.of(full, max_force=MAX_FORCE, max_stroke=MAX_STROKE)
-    bounded = build_scenarios(full, models, objective="energy", limits=limits)
     rng = np.random.default_rng(2024)
     rows = []
-    for u, n in BATCH.items():
-        n = n // 10 if quick else n
-        X = np.sort(np.argsort(rng.random((n, sc.n_candidates)), axis=1)[:, :u], axis=1)
-        objective = Objective(sc)
-        seconds = batched_rate(objective, X)
-        rows.append(row(models, sc, u, X, seconds, objective, precompute))
-        if u in (4, 8):
-            capped = Objective(bounded)
-            free_seconds, capped_seconds = turns([Objective(sc), capped], X)
-            capped.bounded_items = 0
-            capped(X)
-            solved = capped.bounded_items / (n * sc.n_scenarios)
-            capped.bounded_items = 0
-            capped.beta(X)
-            binding = capped.bounded_items / (n * sc.n_scenarios)
-            rows.append({**row(models, bounded, u, X, capped_seconds, capped, precompute,
-                               limits),
-                         "unbounded_rate": n * sc.n_scenarios / free_seconds,
-                         "slowdown": capped_seconds / free_seconds,
-                         "binding_share": binding, "solved_share": solved})
-        for r in rows[-2 if u in (4, 8) else -1:]:
-            print(f"u = {u:2d} ({r['limits']}): batched {r['batched_rate']:.3g} /s, naive "
-                  f"{r['naive_rate']:.3g} /s, speedup {r['speedup']:.3g}, max |Δβ| "
-                  f"{r['max_abs_diff']:.2g}" + ("" if r["limits"] == "none" else
-                  f"; {r['slowdown']:.2f}x the unbounded time, binding "
-                  f"{r['binding_share']:.3f}, solved {r['solved_share']:.4f}")
-                  + f"; peak memory {r['peak_mem_mb']:.0f} MiB")
+    for objective, batch, measure in (("energy", BATCH, "ratio"),
+                                      ("points", POINTS_BATCH, "residual")):
+        free = sc if objective == "energy" else build_scenarios(full, models, objective=objective)
+        bounded = build_scenarios(full, models, objective=objective, limits=limits)
+        for u, n in batch.items():
+            n = n // 10 if quick else n
+            X = np.sort(np.argsort(rng.random((n, sc.n_candidates)), axis=1)[:, :u], axis=1)
+            if objective == "energy":
+                objective_ = Objective(free)
+                rows.append(row(models, free, u, X, batched_rate(objective_, X), objective_,
+                                precompute))
+                report(rows[-1])
+            if u in LIMITED:
+                rows.append(limited_row(models, free, bounded, u, X, precompute, limits,
+                                        measure))
+                report(rows[-1])
     frame = pd.DataFrame(rows)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(OUT, index=False)

@@ -50,7 +50,8 @@ class OpenItems:
         self.s, self.fw, self.primal = self.s[:, k], self.fw[:, k], self.primal[k]
 
 
-def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0, start=None):
+def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0, start=None,
+               dropped_tol: float | None = None):
     """The vectorized passes (:mod:`vgtcore.bounded`): projected-Newton passes (release every
     wrong-signed bound, add every violated one) while ``pass ≤ newton``, then the monotone
     primal active-set method for the items still open. Batch-last. Returns
@@ -59,6 +60,11 @@ def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0, start=None):
     ``start`` (u, n) int8: the working set of the first pass (default: none, so that the
     first pass is the unbounded solve of eq 25 and ``singular`` tells a singular A; from a
     given working set it tells a singular first face, which implies a singular A).
+    ``dropped_tol``: the stationarity of a free link whose pivot was dropped (dependent on
+    the others, or round-off) is tested at this relative tolerance instead of ``tol`` — a
+    nearly dependent link whose gradient is below it does not send its item to the per-item
+    fallback (which would move it along the nearly null direction as far as its bound
+    allows, for a gain of about that gradient times the bound).
     The convergence test uses the σ of :func:`~vgtcore.bounded.kkt_residual` (see
     :func:`~vgtcore.bounded.kernels.kkt_tests`).
     """
@@ -76,7 +82,7 @@ def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0, start=None):
             singular[items.idx] = first_pass_checks(items, free, pivots, dropped, Md, offset)
         out = free & (np.abs(p) > items.c)
         any_out = out.any(axis=0)
-        vals, viol, stuck = multiplier_tests(items, p, free, dropped, tol)
+        vals, viol, stuck = multiplier_tests(items, p, free, dropped, tol, dropped_tol)
         if viol is None:                          # no working bound anywhere, no dropped pivot
             changed = any_out
             done = ~changed
@@ -130,14 +136,17 @@ def first_pass_checks(items: OpenItems, free, pivots, dropped, Md, offset: int) 
     return low.any(axis=0)
 
 
-def multiplier_tests(items: OpenItems, p, free, dropped, tol):
+def multiplier_tests(items: OpenItems, p, free, dropped, tol, dropped_tol=None):
     """The KKT tests of the face solutions (:func:`~vgtcore.bounded.kernels.kkt_tests`) on
     the items that need them — a working bound or a dropped pivot; (None, None, None) when
-    none does (then p is the unbounded solution of every item)."""
+    none does (then p is the unbounded solution of every item). ``dropped_tol``: the
+    tolerance of the dropped links' stationarity (default ``tol``)."""
     u, m = p.shape
     need = ~free.all(axis=0) | dropped.any(axis=0)
+    relaxed = None if dropped_tol is None else dropped
     if need.sum() > m // 2:
-        vals, viol, stuck = kkt_tests(items.A, items.b, p, items.s, free, items.pin, tol)
+        vals, viol, stuck = kkt_tests(items.A, items.b, p, items.s, free, items.pin, tol,
+                                      relaxed, dropped_tol)
         return vals, viol, stuck & need
     if not need.any():
         return None, None, None
@@ -145,9 +154,9 @@ def multiplier_tests(items: OpenItems, p, free, dropped, tol):
     vals = np.full((u, m), -np.inf)
     stuck = np.zeros(m, dtype=bool)
     k = np.flatnonzero(need)
-    vals[:, k], viol[:, k], stuck[k] = kkt_tests(np.take(items.A, k, axis=2), items.b[:, k],
-                                                 p[:, k], items.s[:, k], free[:, k],
-                                                 items.pin[:, k], tol)
+    vals[:, k], viol[:, k], stuck[k] = kkt_tests(
+        np.take(items.A, k, axis=2), items.b[:, k], p[:, k], items.s[:, k], free[:, k],
+        items.pin[:, k], tol, None if relaxed is None else relaxed[:, k], dropped_tol)
     return vals, viol, stuck
 
 

@@ -117,10 +117,11 @@ def step_to_box(f, p, over, c, s):
     return f, s
 
 
-def kkt_tests(A, b, p, s, free, pin, tol):
+def kkt_tests(A, b, p, s, free, pin, tol, relaxed=None, relaxed_tol=None):
     """The KKT tests of face solutions p (u, k) with working set s: ``vals`` (u, k) the
     multiplier test s_j γ_j on the working bounds (−inf elsewhere), ``viol`` (u, k) where it
-    is above ``tol · σ``, ``stuck`` (k,) where stationarity on the free set fails.
+    is above ``tol · σ``, ``stuck`` (k,) where stationarity on the free set fails
+    (``relaxed`` (u, k): links whose stationarity is tested at ``relaxed_tol`` instead).
 
     σ (:func:`kkt_residual`) needs |A| |p|; it lies between ``σ_lo = max_j (|b_j| +
     A_jj |p_j|)`` and ``σ_hi = max_j |b_j| + max_j √A_jj Σ_k √A_kk |p_k|`` (|A_jk| ≤
@@ -131,6 +132,8 @@ def kkt_tests(A, b, p, s, free, pin, tol):
     grad = matvec(A, p) + b
     vals = np.where(~free & ~pin, s * grad, -np.inf)
     stat = np.where(free & ~pin, np.abs(grad), 0.0)
+    if relaxed is not None:
+        stat = np.where(relaxed, stat * (tol / relaxed_tol), stat)
     diag = np.arange(u)
     d = A[diag, diag]
     ab, ap = np.abs(b), np.abs(p)

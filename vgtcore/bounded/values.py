@@ -7,6 +7,18 @@ Starting there skips the unbounded pass that :func:`~vgtcore.bounded.box_qp` beg
 (the caller has made it already) and the two transposes of the batch-first interface. The
 passes, the per-item fallback and the tolerances are those of :func:`box_qp`; the optimal
 value is unique, so the minimum-norm stage is not needed and not run.
+
+Each item is solved Jacobi-scaled, ``A' = D A D``, ``b' = D b``, ``c' = c / D`` with
+``D = diag(A)^−½`` (1 where A_jj = 0): the value is the same (f = D f'), and every link has a
+unit diagonal, so that the pivot and KKT tests treat a link whose column is small — a rod
+that barely moves the precision points, 10⁻⁷ of the largest column say — as a link and not as
+round-off of the others (unscaled, its pivot falls under the noise floor of the largest
+A_jj while its gradient stays above the KKT tolerance, and the item would go to the per-item
+fallback, whose face solves are Jacobi-scaled for the same reason). A free link whose pivot
+is dropped — dependent on the others to ``PIVOT_TOL`` — needs no stationarity here, as in
+the batched objective's own factorization: a nearly dependent link could still lower q by
+moving along the near-null direction, by at most its gradient times its bound (a relative
+1e-10 or so), and :func:`box_qp` would spend a per-item solve on finding that out.
 """
 
 from __future__ import annotations
@@ -18,6 +30,9 @@ from .errors import BoxQPError
 from .fallback import item_active_set
 from .kernels import matvec
 from .tolerances import CHUNK_ENTRIES, CHUNK_ITEMS, KKT_TOL, NEWTON_PASSES, NOISE_TOL
+
+#: the relative stationarity tolerance of a free link whose pivot was dropped (module docstring)
+DROPPED_TOL = 1e-8
 
 
 def box_qp_values(AT, bT, cT, start=None, *, tol: float = KKT_TOL,
@@ -42,10 +57,11 @@ def box_qp_values(AT, bT, cT, start=None, *, tol: float = KKT_TOL,
     step = int(np.clip(CHUNK_ENTRIES // (u * u), 256, CHUNK_ITEMS))
     for first in range(0, n, step):
         sl = slice(first, first + step)
-        A, b, c = AT[:, :, sl], bT[:, sl], cT[:, sl]
+        A, b, c = _scaled(AT[:, :, sl], bT[:, sl], cT[:, sl])
         floor = NOISE_TOL * A[np.arange(u), np.arange(u)].max(axis=0)
         s = None if start is None else np.asarray(start)[:, sl]
-        f, _, _, rest = active_set(A, b, c, floor, tol, cap, newton, first, s)
+        f, _, _, rest = active_set(A, b, c, floor, tol, cap, newton, first, s,
+                                   dropped_tol=DROPPED_TOL)
         for i in rest:
             try:
                 f[:, i], _ = item_active_set(A[:, :, i], b[:, i], c[:, i], tol)
@@ -56,6 +72,14 @@ def box_qp_values(AT, bT, cT, start=None, *, tol: float = KKT_TOL,
         f = np.where(fin, np.clip(f, -cz, cz), f)
         value[sl] = np.einsum("im,im->m", f, 0.5 * matvec(A, f) + b)
     return value
+
+
+def _scaled(A, b, c):
+    """``(D A D, D b, c / D)`` with ``D = diag(A)^−½`` (1 where A_jj = 0), batch-last."""
+    u = A.shape[0]
+    d = A[np.arange(u), np.arange(u)]
+    D = np.where(d > 0, 1.0 / np.sqrt(np.where(d > 0, d, 1.0)), 1.0)           # (u, m)
+    return A * D[:, None] * D[None, :], b * D, c / D
 
 
 def _checked(AT, bT, cT):
