@@ -211,9 +211,12 @@ def _truss_figure(shape: _Shape, feat) -> Figure:
     w, h = _panel_size(shape)
     fig = Figure(figsize=(w + 2.5, h + 1.0), layout="constrained")
     ax = fig.add_subplot()
+    residual = (f"residual {float(feat['worst_residual']):.4g} {feat['unit']}, "
+                if "worst_residual" in feat.index else "")
     _truss_axes(ax, f"{feat['method']}, u = {int(feat['u'])}: {feat['links']}\n"
                 f"worst scenario: configuration {feat['worst_configuration']}, load set "
-                f"{feat['worst_load_set']} (β = {float(feat['worst_beta']):.4g})", shape.x)
+                f"{feat['worst_load_set']} ({residual}β = {float(feat['worst_beta']):.4g})",
+                shape.x)
     _draw_truss(ax, shape, shape.x)
     fig.legend(*ax.get_legend_handles_labels(), loc="outside right center", fontsize=8)
     return fig
