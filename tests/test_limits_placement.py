@@ -206,3 +206,26 @@ def test_vgt_search_with_limits_measure_and_requirement(capsys):
     assert "not met up to u = 2" in text
     assert main(["search", WARREN8, "-u", "2", "--require", "1e-3"]) == 2
     assert "--measure residual" in capsys.readouterr().err
+
+
+def test_large_placements_and_lazy_storage_with_limits():
+    """u = 12 and 16 links (a box QP per item of that size), against box_qp item by item;
+    and a lazy scenario set gives the dense values."""
+    from vgtcore.bounded import bounded_beta
+    model = twin_truss()
+    coords = configurations(model, 2)
+    limits = limits_of(model, seed=11)
+    dense = build_scenarios(model, coords, objective="points", n_jobs=1, limits=limits)
+    lazy = build_scenarios(model, coords, objective="points", n_jobs=1, limits=limits,
+                           storage="lazy", cache_bytes=2**20)
+    rng = np.random.default_rng(6)
+    for u in (12, 16):
+        X = np.sort(np.argsort(rng.random((6, model.n_rods)), axis=1)[:, :u], axis=1)
+        beta = Problem(dense, u).objective().beta(X)
+        for p, S in enumerate(X):
+            for m in range(dense.n_configurations):
+                ref = bounded_beta(dense.Phi[m][np.ix_(S, S)], dense.g[m][:, S],
+                                   dense.twoV[m], dense.bounds[m, S])
+                np.testing.assert_allclose(beta[p, m], ref, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(Problem(lazy, u).objective().beta(X), beta, rtol=1e-12,
+                                   atol=1e-14)
