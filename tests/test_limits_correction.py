@@ -173,7 +173,7 @@ def test_the_model_file_carries_limits_and_the_bound_is_the_smaller_one(tmp_path
     np.testing.assert_array_equal(Limits.of(again).max_stroke, limits.max_stroke)
     over = Limits.of(model, max_force=5.0, rods={"B0": {"max_stroke": 1.0}})
     assert np.all(over.max_force == 5.0) and over.max_stroke[model.rod_index("B0")] == 1.0
-    assert not Limits.of(warren(bays=2)).any
+    assert not Limits.of(warren(bays=2)).limited(np.arange(model.n_rods))
 
 
 @pytest.mark.parametrize("change,message", [

@@ -65,7 +65,7 @@ def test_the_keys_are_read_and_resolved(tmp_path):
     assert np.isinf(np.delete(limits.max_stroke, i)).all()
     plain = read(base(tmp_path), tmp_path)
     assert (plain.limits, plain.measure, plain.require) == (None, "ratio", None)
-    assert not plain.link_limits().any
+    assert not plain.link_limits().limited(np.arange(plain.model.n_rods))
 
 
 @pytest.mark.parametrize("extra,message", [

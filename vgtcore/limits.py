@@ -63,11 +63,6 @@ class Limits:
                 values[key][i] = _positive(model, key, value, f"rod {rid!r}")
         return cls(values["max_force"], values["max_stroke"])
 
-    @property
-    def any(self) -> bool:
-        """Whether some rod has a limit."""
-        return bool(np.isfinite(self.max_force).any() or np.isfinite(self.max_stroke).any())
-
     def limited(self, rods) -> bool:
         """Whether one of the rods (model indices) has a limit."""
         rods = np.asarray(rods, dtype=np.intp)

@@ -49,12 +49,3 @@ def measured(beta: np.ndarray, twoV: np.ndarray, objective: str, measure: str) -
         return beta
     left = np.maximum(beta, 0.0) * twoV
     return np.sqrt(left) if objective == "points" else 0.5 * left
-
-
-def describe(objective: str, measure: str) -> str:
-    """A label of the measure for tables and plots."""
-    if measure == "ratio":
-        return "β = residual / initial"
-    if objective == "points":
-        return "precision-point residual √(Σ ξ d²) (m)"
-    return "residual elastic energy (J)"

@@ -11,7 +11,6 @@ the closest one misses.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from placement.errors import PlacementError
@@ -35,14 +34,6 @@ class Required:
             return None
         r = self.result
         return {"u": r.u, "links": list(r.links), "value": worst_value(r)}
-
-
-def check_requirement(value, where: str = "require") -> float:
-    """``value`` as a positive finite float, or a :class:`PlacementError` naming ``where``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-            math.isfinite(value) and value > 0):
-        raise PlacementError(f"{where}: a requirement must be a positive number, got {value!r}")
-    return float(value)
 
 
 def worst_value(result: SearchResult) -> float:
