@@ -139,7 +139,7 @@ def study_from_dict(data: dict, path, models: dict | None = None,
     _check_demands(v, methods, options, links, candidates.size, configs.count, len(loads),
                    storage, resources)
     actuators = read_actuator_keys(v, data, model)
-    _check_combination(v, actuators, robust, loads, model, refine)
+    _check_combination(v, actuators, robust, loads, model, refine, candidates)
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
@@ -151,11 +151,12 @@ def study_from_dict(data: dict, path, models: dict | None = None,
                  document=copy.deepcopy(data), in_memory=in_memory, refine=refine, **actuators)
 
 
-def _check_combination(v, actuators: dict, robust: str, loads, model, refine) -> None:
+def _check_combination(v, actuators: dict, robust: str, loads, model, refine,
+                       candidates) -> None:
     """Refuse what is not supported together (yet): force/stroke limits with ``robust``,
     with random load sets or with ``refine``, and the residual measure with ``robust`` or
     ``refine``."""
-    limited = Limits.of(model, **(actuators["limits"] or {})).any
+    limited = Limits.of(model, **(actuators["limits"] or {})).limited(candidates)
     if limited and robust != "none":
         v.fail("limits", f"force/stroke limits cannot be combined with robust = {robust!r} "
                f"yet; drop one of them")

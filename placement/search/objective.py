@@ -51,7 +51,7 @@ import numpy as np
 
 from placement.errors import PlacementError
 from placement.search.failures import DOWNDATE_TOL, ROBUSTNESS, drop_each, worst_failure
-from placement.search.bounded_batch import bound_binding_betas, forces_from_factor
+from placement.search.bounded_batch import BindingItems, binding_items, forces_from_factor
 from placement.search.measures import check_measure, measured
 from placement.search.scenarios import ScenarioSet
 
@@ -181,10 +181,11 @@ class Objective:
         step = self.chunk_size(X.shape[1] * (2 if failing else 1))
         order = (self.scenarios.Phi.visit_order(X) if self._PhiT is None and X.shape[1] > 1
                  else np.arange(P))
-        exact = per_scenario or self.aggregate != "max"
+        if self._boundsT is not None:
+            return self._evaluate_bounded(X, order, step, per_scenario)
         for start in range(0, P, step):
             part = order[start:start + step]
-            b = self._chunk_beta(X[part], failing, exact)
+            b = self._chunk_beta(X[part], failing)
             if failing:
                 values[part], lost[part], b, worst[part] = worst_failure(b, self.aggregate)
                 v = b
@@ -219,9 +220,37 @@ class Objective:
         self.scenario_evaluations += X.shape[0] * self.M * self.L
         return out
 
+    def _evaluate_bounded(self, X, order, step, per_scenario: bool) -> Evaluation:
+        """:meth:`evaluate` with limits: β of every chunk, the box QPs of all chunks solved
+        together (:class:`~placement.search.bounded_batch.BindingItems`), then the aggregate.
+        Unless ``per_scenario`` or the mean is asked for, only the QPs that can decide a
+        placement's worst scenario are solved."""
+        P = X.shape[0]
+        beta = np.empty((P, self.M, self.L))
+        pending = BindingItems(self._twoV)
+        exact = per_scenario or self.aggregate != "max"
+        for start in range(0, P, step):
+            part = order[start:start + step]
+            beta[part] = self._chunk_beta(X[part], False, exact, pending, part)
+            if pending.full:
+                self.bounded_items += pending.solve(beta)
+        self.bounded_items += pending.solve(beta)
+        meas = self.measured(beta)
+        flat = meas.reshape(P, -1)
+        values = flat.max(axis=1) if self.aggregate == "max" else flat.mean(axis=1)
+        self.evaluations += P
+        self.scenario_evaluations += P * self.M * self.L
+        return Evaluation(values=values, worst=flat.argmax(axis=1),
+                          beta=beta if per_scenario else None,
+                          measured=meas if per_scenario else None)
+
     def measured(self, beta: np.ndarray) -> np.ndarray:
         """The measure (…, M, L) of per-scenario ratios ``beta`` (…, M, L)."""
         return measured(beta, self.scenarios.twoV, self.scenarios.objective, self.measure)
+
+    def _item_measure(self, beta: np.ndarray, m: np.ndarray, l: np.ndarray) -> np.ndarray:
+        """The measure of ratios ``beta`` in the scenarios (m, l) (index arrays beside it)."""
+        return measured(beta, self.scenarios.twoV[m, l], self.scenarios.objective, self.measure)
 
     def drop_one(self, S) -> np.ndarray:
         """Aggregate objective (n,) of the n sets ``S`` without ``S[k]``, k = 0..n−1 (counted
@@ -293,18 +322,22 @@ class Objective:
             return self._PhiT[S[:, None], S[None, :]].transpose(2, 0, 1)
         return self.scenarios.Phi.gather(S[:, None])[:, :, 0, :].transpose(2, 0, 1)
 
-    def _chunk_beta(self, X: np.ndarray, failing: bool = False, exact: bool = True) -> np.ndarray:
+    def _chunk_beta(self, X: np.ndarray, failing: bool = False, exact: bool = True,
+                    pending=None, rows=None) -> np.ndarray:
         """β (P, M, L) of one chunk — (P, u, M, L) with each link lost when ``failing`` —;
-        halved while a lazy Φ cannot hold its column blocks."""
+        halved while a lazy Φ cannot hold its column blocks. With limits, ``pending``
+        collects the chunk's box QPs (``rows``: the placements' rows of the evaluation)."""
         if (self._PhiT is None and X.shape[0] > 1 and X.shape[1] > 1
                 and not self.scenarios.Phi.fits(X.T)):
             half = X.shape[0] // 2
-            return np.concatenate([self._chunk_beta(X[:half], failing, exact),
-                                   self._chunk_beta(X[half:], failing, exact)])
+            parts = (slice(None, half), slice(half, None))
+            return np.concatenate([self._chunk_beta(X[s], failing, exact, pending,
+                                                    None if rows is None else rows[s])
+                                   for s in parts])
         if failing:
             return self._failure_beta(X)
         if self._boundsT is not None:
-            return self._bounded_beta(X, exact)
+            return self._bounded_beta(X, exact, pending, rows)
         return self._ratio(self._reduction(X)[0])
 
     def _gather(self, X: np.ndarray) -> np.ndarray:
@@ -354,23 +387,28 @@ class Objective:
             qk[:, :, redo] = direct.reshape(-1, redo.size, u, self.M).transpose(2, 0, 1, 3)
         return self._ratio(qk.transpose(1, 2, 0, 3))                    # (P, u, M, L)
 
-    def _bounded_beta(self, X: np.ndarray, exact: bool) -> np.ndarray:
+    def _bounded_beta(self, X: np.ndarray, exact: bool, pending=None, rows=None) -> np.ndarray:
         """β (P, M, L) with the link forces bounded (:mod:`placement.search.bounded_batch`):
-        the unbounded reduction and its forces, then box QPs where a bound binds — all of
+        the unbounded reduction and its forces, and the box QPs where a bound binds — all of
         them when ``exact``, else those that can decide a placement's worst scenario (fixed
-        load sets only: C = L)."""
+        load sets only: C = L) — added to ``pending``, or solved here when none is given."""
         W = self._gather(X)
         cols = X.T
-        u = cols.shape[0]
+        u, P = cols.shape
         threshold = pivot_threshold(W[np.arange(u), np.arange(u)], self.floor)
         Phi_SS, g_S = W[:, :u].copy(), W[:, u:].copy()
         columns = []
         q = semidefinite_reduction(W, u, threshold, columns=columns).transpose(1, 2, 0)
         beta = np.where(self._corrects, 1.0 - q / self._twoV, 0.0)
         f = forces_from_factor(columns, u)                           # (u, L, P, M)
-        self.bounded_items += bound_binding_betas(beta, Phi_SS, g_S, f, self._boundsT[cols],
-                                                  self._twoV, self._corrects,
-                                                  None if exact else self.measured)
+        items = binding_items(beta, Phi_SS, g_S, f, self._boundsT[cols], self._twoV,
+                              self._corrects, None if exact else self._item_measure)
+        if pending is None:
+            here = BindingItems(self._twoV)
+            here.add(np.arange(P), *items)
+            self.bounded_items += here.solve(beta)
+        else:
+            pending.add(rows, *items)
         return beta
 
 
