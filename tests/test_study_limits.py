@@ -3,7 +3,6 @@ writes with them, and that a study without them writes what it wrote before they
 
 import io
 import json
-import re
 import tomllib
 from pathlib import Path
 
@@ -12,7 +11,9 @@ import pandas as pd
 import pytest
 
 from placement.campaign import draw_report, run_campaign, study_from_dict
-from placement.campaign.report import _saturated, _u_figure
+from placement.campaign.report import u_figure
+from placement.campaign.results_folder import Tables
+from placement.campaign.truss_views import structure_figure
 from placement.errors import StudyError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,13 +88,19 @@ def test_bad_keys_are_one_line_errors(tmp_path, extra, message):
     assert message in text and text.startswith(str(tmp_path / "s.toml")) and "\n" not in text
 
 
-def test_the_complete_example_of_the_study_readme_reads():
-    text = (ROOT / "studies" / "README.md").read_text(encoding="utf-8")
-    example = re.search(r"## A complete example.*?```toml\n(.*?)```", text, re.S).group(1)
+def test_the_complete_example_of_the_study_format_reads():
+    text = (ROOT / "docs" / "study-format.md").read_text(encoding="utf-8")
+    example = text.split("```toml\n", 1)[1].split("```", 1)[0]
     s = study_from_dict(tomllib.loads(example), ROOT / "studies" / "example.toml")
     assert s.measure == "residual" and s.require == 50.0
     c1_t2 = s.model.rod_index("c1_t2")
     assert s.link_limits().max_force[c1_t2] == 8000.0
+
+
+def structure_figure_axes(tables):
+    """The axes of the truss figure a report draws for ``tables``."""
+    fig = structure_figure(tables.shape, tables.featured_caption(), saturated=tables.saturated)
+    return fig.axes
 
 
 def test_a_campaign_with_limits_writes_bounds_residuals_and_the_requirement(tmp_path,
@@ -113,31 +120,37 @@ def test_a_campaign_with_limits_writes_bounds_residuals_and_the_requirement(tmp_
     assert summary["limits"]["limited_candidates"] == one.scenarios.n_candidates
     # links.csv: the bound of the link at that configuration, which limit sets it, |f|/b
     links = pd.read_csv(out / "links.csv", keep_default_na=False)
-    assert {"bound", "limit", "utilization", "saturated"} <= set(links.columns)
+    assert {"bound_N", "limit", "utilization", "saturated"} <= set(links.columns)
     assert (links["utilization"] <= 1 + 1e-9).all() and links["saturated"].any()
     sc = one.scenarios
     for _, row in links[links["method"] == "exhaustive"].iterrows():
         m, p = sc.configurations.index(row["configuration"]), sc.candidates.index(row["link"])
-        assert row["bound"] == pytest.approx(sc.bounds[m, p], rel=1e-9)
+        assert row["bound_N"] == pytest.approx(sc.bounds[m, p], rel=1e-9)
         force = 300.0 if row["link"] == "c1_4" else 400.0
-        assert row["bound"] <= force * (1 + 1e-12)
-        assert row["limit"] == ("force" if row["bound"] == pytest.approx(force) else "stroke")
-        assert row["utilization"] == pytest.approx(abs(row["force"]) / row["bound"], rel=1e-9)
+        assert row["bound_N"] <= force * (1 + 1e-12)
+        assert row["limit"] == ("force" if row["bound_N"] == pytest.approx(force) else "stroke")
+        assert row["utilization"] == pytest.approx(abs(row["force_N"]) / row["bound_N"],
+                                                   rel=1e-9)
         assert row["saturated"] == (row["utilization"] >= 1 - 1e-9)
     # scenarios.csv and placements.csv say which measure a value is
     scen = pd.read_csv(out / "scenarios.csv")
-    assert "residual" in scen.columns
+    assert "residual_m" in scen.columns
     places = pd.read_csv(out / "placements.csv")
     assert set(places["measure"]) == {"residual"} and set(places["unit"]) == {"m"}
     assert np.all(places["requirement"] == need)
-    assert places["objective"].to_numpy() == pytest.approx(places["worst_residual"].to_numpy())
-    # the plots: the requirement line, the links at their limit
-    feat = places[places["featured"]].iloc[0]
-    fig = _u_figure(places, "label")
+    assert places["objective"].to_numpy() == pytest.approx(places["worst_residual_m"].to_numpy())
+    # the plots: the requirement line, the links at their limit (counted from links.csv)
+    tables = Tables(out)
+    fig = u_figure(tables)
     assert any(np.allclose(line.get_ydata(), need) for line in fig.axes[0].lines)
-    saturated = _saturated(out, feat, None)
-    assert saturated and all(0 < s <= n for s, n in saturated.values())
-    assert len(draw_report(out)) == 5
+    feat = places[places["featured"]].iloc[0]
+    rows = links[(links["method"] == feat["method"]) & (links["u"] == feat["u"])]
+    expected = {k: (int(g["saturated"].sum()), len(g))
+                for k, g in rows.groupby("link") if g["saturated"].any()}
+    assert tables.saturated == expected and expected
+    assert "at limit in" in " ".join(t.get_text() for ax in
+                                     structure_figure_axes(tables) for t in ax.texts)
+    assert (out / "truss.png") in draw_report(out)
 
 
 def test_a_requirement_that_is_not_met_says_by_how_much(tmp_path):

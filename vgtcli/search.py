@@ -195,7 +195,7 @@ def run_search(args) -> None:
         if args.require is not None and meets(results[-1], args.require):
             break
     r = results[-1]
-    units = unit(args.objective, args.measure)
+    units = unit(args.objective, args.measure, model.units)
     required = (None if args.require is None
                 else smallest_u(results, args.require, units))
     values = r.per_scenario_dict()

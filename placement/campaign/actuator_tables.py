@@ -3,14 +3,15 @@
 Each function returns the extra columns or keys of one table, and nothing for a study that
 uses none of them, so that such a study's outputs are what they were without this module:
 
-* ``placements.csv``: with the residual measure ``measure``, ``unit`` and ``worst_residual``
+* ``placements.csv``: with the residual measure ``measure``, ``unit`` and ``worst_residual_<unit>``
   (the residual of the worst scenario, the one ``worst_*`` names); with a requirement,
   ``requirement`` (its value, on every row: what ``beta_u.png`` draws);
-* ``scenarios.csv``: ``residual`` beside ``beta``;
-* ``links.csv``, with limits: ``bound_<F>`` (in the model's force unit, b = min(max_force, k · max_stroke) at that
-  configuration), ``limit`` (``force`` or ``stroke``: which one sets b; empty without a
+* ``scenarios.csv``: ``residual_<unit>`` beside ``beta``;
+* ``links.csv``, with limits: ``bound_<F>`` (in the model's force unit, b = min(max_force,
+  k · max_stroke) at that configuration), ``limit`` (``force`` or ``stroke``: which one sets b; empty without a
   limit), ``utilization`` = |f| / b and ``saturated`` (the link is at its bound);
-* ``summary.json``: ``measure`` and ``unit``, per result ``residual_per_scenario`` and, with
+* ``summary.json``: ``measure`` and ``unit``, per result ``residual_per_scenario``
+  ({configuration: {load set: residual}}) and, with
   limits, ``saturated`` (per link, the scenarios in which it is at its bound); ``limits``
   (the study's overrides, how many candidates have a limit and the range of the bounds);
   with a requirement, ``requirement`` (``value``, ``unit``, ``message``) and ``required``
@@ -21,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from placement.campaign.columns import with_unit
+from placement.campaign.columns import keyed, with_unit
 from placement.campaign.study import Study
 from placement.search import ScenarioSet, SearchResult
 from placement.search.measures import unit
@@ -35,18 +36,25 @@ def placement_columns(study: Study, scenarios: ScenarioSet, r: SearchResult, wor
     """The extra columns of one ``placements.csv`` row (``worst``: its worst scenario)."""
     out = {}
     if study.measure != "ratio":
-        out.update(measure=study.measure, unit=unit(study.objective, study.measure),
-                   worst_residual=float(r.per_scenario[study.measure].iloc[worst]))
+        units = _unit(study)
+        out.update({"measure": study.measure, "unit": units,
+                    with_unit("worst_residual", units):
+                        float(r.per_scenario[study.measure].iloc[worst])})
     if study.require is not None:
         out["requirement"] = study.require
     return out
 
 
-def scenario_columns(r: SearchResult, k: int) -> dict:
+def scenario_columns(study: Study, r: SearchResult, k: int) -> dict:
     """The extra columns of the ``scenarios.csv`` row of result ``r`` in scenario k."""
     if r.measure == "ratio":
         return {}
-    return {r.measure: float(r.per_scenario[r.measure].iloc[k])}
+    return {with_unit(r.measure, _unit(study)): float(r.per_scenario[r.measure].iloc[k])}
+
+
+def _unit(study: Study) -> str:
+    """The unit of the study's measure in its model's units."""
+    return unit(study.objective, study.measure, study.model.units)
 
 
 def link_limits_columns(study: Study, configs, scenarios: ScenarioSet, r: SearchResult,
@@ -63,7 +71,8 @@ def link_limits_columns(study: Study, configs, scenarios: ScenarioSet, r: Search
                            (M, L, u))
     with np.errstate(divide="ignore", invalid="ignore"):
         utilization = np.where(np.isfinite(bound), np.abs(f) / bound, 0.0)
-    return {with_unit("bound", study.model.units.force): bound.ravel(), "limit": kind.ravel(), "utilization": utilization.ravel(),
+    return {with_unit("bound", study.model.units.force): bound.ravel(), "limit": kind.ravel(),
+            "utilization": utilization.ravel(),
             "saturated": (utilization >= 1.0 - SATURATED).ravel()}
 
 
@@ -72,14 +81,14 @@ def summary_keys(study: Study, scenarios: ScenarioSet, results: list[SearchResul
     """The extra keys of ``summary.json`` (``best``: the best result of each u)."""
     out = {}
     if study.measure != "ratio":
-        out.update(measure=study.measure, unit=unit(study.objective, study.measure))
+        out.update(measure=study.measure, unit=_unit(study))
     if scenarios.bounds is not None:
         finite = scenarios.bounds[np.isfinite(scenarios.bounds)]
         out["limits"] = {"study": study.limits or {},
                          "limited_candidates": int(np.isfinite(scenarios.bounds).any(axis=0).sum()),
                          "bound_min": float(finite.min()), "bound_max": float(finite.max())}
     if study.require is not None:
-        answer = smallest_u(best, study.require, unit(study.objective, study.measure))
+        answer = smallest_u(best, study.require, _unit(study))
         out["requirement"] = {"value": study.require, "unit": answer.unit,
                               "message": answer.message}
         out["required"] = answer.record()
@@ -90,7 +99,7 @@ def result_keys(study: Study, scenarios: ScenarioSet, r: SearchResult) -> dict:
     """The extra keys of one result in ``summary.json``."""
     out = {}
     if r.measure != "ratio":
-        out["residual_per_scenario"] = [float(x) for x in r.per_scenario[r.measure]]
+        out["residual_per_scenario"] = keyed(scenarios.labels, r.per_scenario[r.measure])
     if scenarios.bounds is not None:
         f = np.stack([scenarios.forces(m, r.positions)
                       for m in range(scenarios.n_configurations)])                 # (M, L, u)

@@ -56,3 +56,11 @@ def read_links(text: str, where: str) -> list[str]:
     if not isinstance(links, list) or not all(isinstance(x, str) for x in links):
         raise ReportError(f"{where}: links {text!r} is not a JSON list of rod ids")
     return links
+
+
+def keyed(labels, values) -> dict:
+    """Per-scenario values as ``{configuration: {load set: value}}``, in scenario order."""
+    out: dict = {}
+    for (m, l), value in zip(labels, values):
+        out.setdefault(m, {})[l] = float(value)
+    return out

@@ -60,7 +60,8 @@ def draw_report(folder, view: str = "all") -> list[Path]:
     t = Tables(folder)
     f = t.featured
     figures = {
-        "truss.png": structure_figure(t.shape, t.featured_caption(), view),
+        "truss.png": structure_figure(t.shape, t.featured_caption(), view,
+                                      saturated=t.saturated),
         "deformed.png": deformed_figure(
             t.shape, [("before correction", t.before), ("after correction", t.after)],
             f"Deformed shape: {f['method']}, u = {t.u}, configuration "

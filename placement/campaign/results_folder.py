@@ -77,6 +77,21 @@ class Tables:
         self.u = int(self.featured["u"])
         self.links = {(r["method"], int(r["u"])): read_links(r["links"], "placements.csv")
                       for _, r in self.placements.iterrows()}
+        self.saturated = self._saturated()
+
+    def _saturated(self) -> dict[str, tuple[int, int]]:
+        """{link: (scenarios at its bound, scenarios)} of the featured placement's links
+        that sit at their force or stroke limit somewhere (``links.csv`` with limits); {}
+        without limits."""
+        if not (self.folder / "links.csv").is_file():
+            return {}
+        links = read_table(self.folder, "links.csv", ("method", "u", "link"))
+        if "saturated" not in links.columns:
+            return {}
+        rows = links[(links["method"] == self.featured["method"]) & (links["u"] == self.u)]
+        at = rows["saturated"].astype(str).str.lower() == "true"
+        counts = at.groupby(rows["link"], sort=False).agg(["sum", "size"])
+        return {str(k): (int(a), int(n)) for k, (a, n) in counts.iterrows() if a > 0}
 
     @property
     def objective_label(self) -> str:
@@ -93,7 +108,16 @@ class Tables:
         links = ", ".join(self.links[(f["method"], self.u)])
         return (f"{f['method']}, u = {self.u}: {links}\nworst scenario: configuration "
                 f"{f['worst_configuration']}, load set {f['worst_load_set']} "
-                f"({beta_label(f['objective_kind'])} = {float(f['worst_beta']):.4g})")
+                f"({_residual(f)}{beta_label(f['objective_kind'])} = "
+                f"{float(f['worst_beta']):.4g})")
+
+
+def _residual(featured) -> str:
+    """``residual 0.0455 m, `` of a featured row with the residual measure, else ''."""
+    cols = [c for c in featured.index if c.startswith("worst_residual")]
+    if not cols:
+        return ""
+    return f"residual {float(featured[cols[0]]):.4g} {featured['unit']}, "
 
 
 

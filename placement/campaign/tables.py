@@ -27,7 +27,7 @@ from vgtcore.model import DIRECTIONS
 from vgtcore.random_errors import correct_fields, dominant_realization
 from vgtcore.statics import Statics
 
-from placement.campaign.columns import links_text, with_unit
+from placement.campaign.columns import keyed, links_text, with_unit
 from placement.campaign.coordinates import coordinates_frame
 from placement.campaign.actuator_tables import (link_limits_columns, placement_columns,
                                                  result_keys, scenario_columns, summary_keys)
@@ -51,7 +51,7 @@ def write_outputs(study: Study, out: Path, configs: SolvedConfigurations, scenar
     model = study.model
     featured = _featured(results, study)
     write_csv(out / "placements.csv", _placements(study, scenarios, results, featured))
-    write_csv(out / "scenarios.csv", _scenarios(scenarios, results))
+    write_csv(out / "scenarios.csv", _scenarios(study, scenarios, results))
     history = _history(results, scenarios.labels)
     if refinement is not None:
         history = _with_rows(history, refine_history(refinement))
@@ -118,13 +118,14 @@ def _placements(study: Study, scenarios: ScenarioSet, results: list[SearchResult
     return pd.DataFrame(rows).astype({"seed": "Int64"})
 
 
-def _scenarios(scenarios: ScenarioSet, results: list[SearchResult]) -> pd.DataFrame:
+def _scenarios(study: Study, scenarios: ScenarioSet,
+               results: list[SearchResult]) -> pd.DataFrame:
     """scenarios.csv: β of every result in every scenario."""
     rows = []
     for r in results:
         for k, ((m, l), beta) in enumerate(zip(scenarios.labels, r.per_scenario["beta"])):
             rows.append({"method": r.method, "u": r.u, "scenario": k + 1, "configuration": m,
-                         "load_set": l, "beta": float(beta), **scenario_columns(r, k)})
+                         "load_set": l, "beta": float(beta), **scenario_columns(study, r, k)})
     return pd.DataFrame(rows)
 
 
@@ -146,7 +147,7 @@ def _summary(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet
             "lower_bound": r.lower_bound, "gap": r.gap,
             "evaluations": r.evaluations, "seconds": r.seconds,
             "worst": {"configuration": r.worst[0], "load_set": r.worst[1]},
-            "beta_per_scenario": _keyed(scenarios.labels, r.per_scenario["beta"]),
+            "beta_per_scenario": keyed(scenarios.labels, r.per_scenario["beta"]),
             **({"precision_points": points[id(r)]} if points else {}),
             **result_keys(study, scenarios, r),
             "info": r.info}) for r in results],
@@ -184,14 +185,6 @@ def _featured(results: list[SearchResult], study: Study) -> SearchResult:
     last = max(study.links)
     pool = [r for r in results if r.u == last and r.method != "reference"]
     return min(pool, key=lambda r: r.objective)        # first in study order on ties
-
-
-def _keyed(labels, values) -> dict:
-    """Per-scenario values as ``{configuration: {load set: value}}``, in scenario order."""
-    out: dict = {}
-    for (m, l), value in zip(labels, values):
-        out.setdefault(m, {})[l] = float(value)
-    return out
 
 
 def _best_results(results: list[SearchResult]) -> list[SearchResult]:

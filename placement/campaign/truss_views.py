@@ -55,6 +55,8 @@ STYLES = {"rod": ("0.55", 0.8, "rods"), "actuator": ("tab:green", 2.2, "actuator
           "spring": ("tab:orange", 1.6, "springs"),
           "candidate": ("tab:blue", 1.0, "candidate links"),
           "chosen": ("tab:red", 3.0, "chosen active links")}
+#: the chosen links that sit at a force or stroke limit: drawn dashed over the chosen style
+AT_LIMIT = ("tab:orange", 1.4, "chosen links at their force/stroke limit")
 
 
 @dataclass(frozen=True)
@@ -385,21 +387,34 @@ def _place_one(ax, anchor, text: str, color, box, taken: list, renderer) -> bool
 # ---------------------------------------------------------------------------------------
 
 def structure_figure(shape: TrussShape, title: str, view: str = "all", ids: bool = False,
-                     forces: np.ndarray | None = None) -> Figure:
+                     forces: np.ndarray | None = None,
+                     saturated: dict | None = None) -> Figure:
     """The truss in its views: rods by role, supports, precision points, the chosen links'
     ids (every node and rod id with ``ids``) and, given nodal ``forces`` (n, dim), the loads
-    as arrows (the largest 15 % of the truss's size long)."""
+    as arrows (the largest 15 % of the truss's size long). ``saturated``: {link: (scenarios
+    at its limit, scenarios)} of chosen links at a force or stroke limit, drawn dashed over
+    and labelled with the count."""
+    saturated = saturated or {}
     views = views_of(shape, view)
     extra = [] if forces is None else [arrow_tips(shape.coords, forces, 0.15 * shape.size)]
     fig, axes = truss_figure([[Panel(v, [shape.coords, *extra]) for v in views]], shape.unit)
     requests = []
     for ax, v in zip(axes[0], views):
         draw_truss(ax, shape, shape.coords, v)
+        at_limit = np.isin(shape.rod_ids, list(saturated)) & shape.chosen
+        if at_limit.any():
+            ax.add_collection(LineCollection(project(shape.coords, v)[shape.ends[at_limit]],
+                                             colors=AT_LIMIT[0], linewidths=AT_LIMIT[1],
+                                             linestyles="dashed", zorder=3))
         if forces is not None:
             draw_arrows(ax, shape.coords, forces, v, 0.15 * shape.size)
-        requests += _label_requests(ax, shape, shape.coords, v, ids)
+        requests += _label_requests(ax, shape, shape.coords, v, ids, saturated)
     fig.suptitle(title, fontsize=10)
-    add_legend(fig, legend_handles(shape, loads=forces is not None))
+    handles = legend_handles(shape, loads=forces is not None)
+    if saturated:
+        handles.append(Line2D([], [], color=AT_LIMIT[0], lw=AT_LIMIT[1], ls="--",
+                              label=AT_LIMIT[2]))
+    add_legend(fig, handles)
     finish(fig, axes, requests)
     return fig
 
@@ -436,12 +451,17 @@ def deformed_figure(shape: TrussShape, states: list[tuple[str, np.ndarray]], tit
     return fig
 
 
-def _label_requests(ax, shape: TrussShape, x: np.ndarray, view: str, ids: bool) -> list:
-    """The labels of one panel: the chosen links' ids; with ``ids`` every rod's and node's."""
+def _label_requests(ax, shape: TrussShape, x: np.ndarray, view: str, ids: bool,
+                    saturated: dict | None = None) -> list:
+    """The labels of one panel: the chosen links' ids (with the scenarios in which a link
+    sits at its limit, from ``saturated``); with ``ids`` every rod's and node's."""
     p = project(x, view)
     mid = p[shape.ends].mean(axis=1)
     rods = np.ones(len(shape.ends), bool) if ids else shape.chosen
-    out = [(ax, mid[rods], np.array(shape.rod_ids)[rods],
+    saturated = saturated or {}
+    text = [f"{r} (at limit in {saturated[r][0]}/{saturated[r][1]})" if r in saturated else r
+            for r in np.array(shape.rod_ids)[rods]]
+    out = [(ax, mid[rods], np.array(text),
             STYLES["chosen"][0] if not ids else "0.15")]
     if ids:
         out.append((ax, p, np.array(shape.node_ids), "tab:blue"))

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vgtcore.model.units import SI, Units
+
 from placement.errors import PlacementError
 
 MEASURES = ("ratio", "residual")
@@ -32,11 +34,12 @@ def check_measure(measure: str) -> str:
     return measure
 
 
-def unit(objective: str, measure: str) -> str:
-    """The unit of a measure's values: ``""`` (a ratio), ``"J"`` or ``"m"``."""
+def unit(objective: str, measure: str, units: Units = SI) -> str:
+    """The unit of a measure's values in the model's ``units``: ``""`` (a ratio), the
+    length unit for the points objective, the energy unit (``J`` in SI) for the others."""
     if measure == "ratio":
         return ""
-    return "m" if objective == "points" else "J"
+    return units.length if objective == "points" else units.energy
 
 
 def measured(beta: np.ndarray, twoV: np.ndarray, objective: str, measure: str) -> np.ndarray:
