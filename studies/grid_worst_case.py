@@ -55,6 +55,7 @@ def judge(study, placements: pd.DataFrame, points: np.ndarray, starts: int) -> p
     """Per placement: the worst β at the points, then from the ``starts`` worst of them."""
     box = study.configurations.box
     rods = study.candidates
+    length = study.model.units.length
     index = {study.model.rod_ids[i]: k for k, i in enumerate(rods)}
     positions = [np.array(sorted(index[r] for r in read_links(links, "placements.csv")),
                           dtype=np.intp) for links in placements["links"]]
@@ -77,7 +78,8 @@ def judge(study, placements: pd.DataFrame, points: np.ndarray, starts: int) -> p
                 found = out
         rows.append({"u": int(row["u"]), "method": row["method"], "links": row["links"],
                      "promised": float(row["objective"]), "worst_found": found["value"],
-                     **{f"at_{a}": float(x) for a, x in zip(box.actuators, found["lengths"])},
+                     **{f"at_{a}_{length}": float(x)
+                        for a, x in zip(box.actuators, found["lengths"])},
                      "points": len(points), "direct_solves": solves, "evaluations": evaluations,
                      "seconds": seconds})
     return pd.DataFrame(rows)
