@@ -206,7 +206,8 @@ def run_search(args) -> None:
         for (conf, load), value in values.items():
             per.setdefault(conf, {})[load] = value
     out = {"method": r.method, "u": r.u, "links": list(r.links), "objective": r.objective,
-           "lower_bound": r.lower_bound, "gap": r.gap, "per_scenario": per, "worst": {"configuration": r.worst[0], "load_set": r.worst[1]},
+           "lower_bound": r.lower_bound, "gap": r.gap, "per_scenario": per,
+           "worst": {"configuration": r.worst[0], "load_set": r.worst[1]},
            "evaluations": r.evaluations, "seconds": r.seconds}
     if args.robust != "none":
         out.update(robust=args.robust, failures=_failures(problem, r))
@@ -219,17 +220,26 @@ def run_search(args) -> None:
             "value": args.require, "unit": units, "message": required.message})
     if args.json:
         emit_json(out)
-        return
-    where = (f"{len(scenarios.loads)} load cases" if configurations is None else
+    else:
+        _print_result(args, model.name, scenarios, configurations is not None, r, out, units,
+                      required)
+
+
+def _print_result(args, name: str, scenarios, configured: bool, r, out: dict, units: str,
+                  required) -> None:
+    """The text form of ``vgt search``: the placement, its objective and bound, the value
+    of every scenario (and of every lost link), the requirement."""
+    where = (f"{len(scenarios.loads)} load cases" if not configured else
              f"{scenarios.n_scenarios} scenarios: {scenarios.n_configurations} configurations "
              f"× {scenarios.n_loads} load sets")
     what = "beta" if args.measure == "ratio" else f"residual ({units})"
-    print(f"{model.name}: {args.method} placement of u = {r.u} active links "
+    print(f"{name}: {args.method} placement of u = {r.u} active links "
           f"({args.objective} objective, {args.aggregate} {what} over {where}"
           f"{', ' + args.robust if args.robust != 'none' else ''}"
           f"{', link forces bounded' if scenarios.bounds is not None else ''})")
     print(f"  links      {', '.join(r.links)}")
-    print(f"  objective  {r.objective:.6g} (worst: {' / '.join(r.worst) if configurations else r.worst[1]})")
+    print(f"  objective  {r.objective:.6g} "
+          f"(worst: {' / '.join(r.worst) if configured else r.worst[1]})")
     if r.lower_bound is not None:
         print(f"  bound      {r.lower_bound:.6g} (gap {r.gap:.3g}"
               f"{': proven optimum' if r.gap == 0 else ''})")
@@ -238,8 +248,8 @@ def run_search(args) -> None:
         print(f"  intact     {f['intact']:.6g}")
         for link, value in f["lost"].items():
             print(f"  {link} lost{'':<{max(1, 7 - len(link))}}{value:.6g}")
-    for (conf, load), value in values.items():
-        label = load if configurations is None else f"{conf} / {load}"
+    for (conf, load), value in r.per_scenario_dict().items():
+        label = f"{conf} / {load}" if configured else load
         print(f"  {what.split()[0]} {label:<12} {value:.6g}")
     print(f"  {r.evaluations} evaluations in {r.seconds:.3g} s")
     if required is not None:

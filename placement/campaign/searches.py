@@ -20,8 +20,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from placement.campaign.study import Study
-from placement.campaign.study_reader import STUDY_HINT
+from placement.campaign.study import STUDY_HINT, Study
 from placement.campaign.outputs import plain
 from placement.search import Problem, SearchResult, WorstScenario
 from placement.search.driver import run

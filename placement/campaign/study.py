@@ -50,6 +50,9 @@ from placement.campaign.designs import ActuatorBox
 from placement.search.resources import ResourceLimits
 from placement.search.options import check_options, option
 
+#: how a study file raises a resource limit (:mod:`placement.search.resources`)
+STUDY_HINT = "resources.{key} in the study file"
+
 
 @dataclass(frozen=True)
 class LoadSet:

@@ -19,8 +19,8 @@ from vgtcore.model import ROD_KINDS
 
 from placement.campaign.designs import DESIGNS
 from placement.campaign.study import RefineOptions
-from placement.campaign.study_reader import (CAMPAIGN_KEYS, CONFIG_KINDS, UNREACHABLE,
-                                             ZERO_IS_NONE)
+from placement.campaign.study_configurations import CONFIG_KINDS, UNREACHABLE
+from placement.campaign.study_reader import CAMPAIGN_KEYS, ZERO_IS_NONE
 from placement.parallel import BACKENDS
 from placement.search.failures import ROBUSTNESS
 from placement.search.measures import MEASURES
