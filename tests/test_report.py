@@ -70,6 +70,8 @@ def test_report_redraws_the_plots_from_csv_only(finished, capsys, monkeypatch):
     (tmp / "model.toml").rename(tmp / "gone.toml")  # the model file is not there any more
 
     import vgtcore.model
+    from vgtcli.main import build_parser
+    build_parser()      # the command modules imported first: they keep the real load_model
     def no_models(*args, **kwargs):
         raise AssertionError("vgt report read a model file")
     monkeypatch.setattr(vgtcore.model, "load_model", no_models)

@@ -89,8 +89,7 @@ class Tables:
         if "saturated" not in links.columns:
             return {}
         rows = links[(links["method"] == self.featured["method"]) & (links["u"] == self.u)]
-        at = rows["saturated"].astype(str).str.lower() == "true"
-        counts = at.groupby(rows["link"], sort=False).agg(["sum", "size"])
+        counts = rows["saturated"].groupby(rows["link"], sort=False).agg(["sum", "size"])
         return {str(k): (int(a), int(n)) for k, (a, n) in counts.iterrows() if a > 0}
 
     @property

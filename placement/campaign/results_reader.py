@@ -19,11 +19,6 @@ import pandas as pd
 
 from placement.errors import ReportError
 
-#: columns read as text whatever they look like (ids such as "01" stay as written)
-TEXT = ("method", "links", "configuration", "load_set", "worst_configuration",
-        "worst_load_set", "node", "rod", "node_a", "node_b", "kind", "component",
-        "supported", "objective_kind", "aggregate")
-
 #: per table: the columns the plots need, the numeric ones (may be empty), the ones that
 #: must be finite numbers, and the True/False flags (a ``*`` entry: every displacement)
 SCHEMA = {
@@ -47,26 +42,11 @@ SCHEMA = {
     "rods.csv": {
         "need": ("rod", "node_a", "node_b", "kind", "candidate", "chosen"), "numbers": (),
         "finite": (), "flags": ("candidate", "chosen")},
+    "links.csv": {       # forces and strokes carry their unit; bounds only with limits
+        "need": ("method", "u", "scenario", "configuration", "load_set", "link"),
+        "numbers": ("force_*", "stroke_*", "bound_*", "utilization"), "finite": ("u",),
+        "flags": ("saturated",)},
 }
-
-
-def read_table(folder: Path, name: str) -> pd.DataFrame:
-    """Table ``name`` of results folder ``folder``, its columns checked (module docstring)."""
-    path = folder / name
-    try:
-        frame = pd.read_csv(path, keep_default_na=False, na_values=[""],
-                            dtype={c: str for c in TEXT})
-    except FileNotFoundError:
-        raise ReportError(f"{folder}: {name} is missing (is this the output folder of "
-                          f"`vgt place`?)") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
-            ValueError) as exc:
-        raise ReportError(f"{path}: not a readable CSV file ({' '.join(str(exc).split())})"
-                          ) from None
-    spec = SCHEMA.get(name)
-    if spec is not None:
-        _check(frame, path, spec)
-    return frame
 
 
 def _matching(frame: pd.DataFrame, patterns) -> list[str]:
