@@ -161,6 +161,12 @@ def test_every_method_honours_limits_and_bnb_equals_exhaustive(objective, aggreg
         bnb = search(problem, "bnb", n_jobs=1)
         assert bnb.objective <= exact.objective + 1e-12
         assert bnb.objective == pytest.approx(exact.objective, rel=1e-12, abs=1e-15)
+        assert bnb.gap == 0 and exact.gap == 0            # both proven
+        # the bound every other result reports (every candidate active, bounded) is valid
+        root = search(problem, "greedy", n_jobs=1).lower_bound
+        assert 0 < root <= exact.objective + 1e-12
+        every = np.arange(sc.n_candidates)[None, :]
+        assert root == pytest.approx(problem.objective()(every)[0], rel=1e-12)
         for method, options in (("greedy", {}), ("greedy+swap", {}), ("random", {"samples": 300}),
                                 ("ga", {"population": 20, "generations": 15, "starts": 1})):
             r = search(problem, method, seed=0, n_jobs=1, **options)
