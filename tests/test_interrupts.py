@@ -150,3 +150,29 @@ def test_workers_leave_when_their_parent_is_killed(tmp_path):
     proc.kill()                                           # kill -9: no cleanup in the parent
     proc.wait()
     assert all_gone(children, timeout=10.0)
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_an_error_raised_while_an_interrupt_unwinds_is_the_interrupt(monkeypatch, capsys,
+                                                                    signum, code):
+    """A library's cleanup that fails while the interrupt unwinds it (joblib joining a
+    thread it had not started when Ctrl-C came) ends as the interrupt, not as its error;
+    an error with no interrupt behind it is not swallowed."""
+    import importlib
+    from vgtcli.interrupts import Interrupted
+    cli = importlib.import_module("vgtcli.main")         # the module (the package exports main)
+
+    def interrupted_cleanup(argv):
+        try:
+            raise Interrupted(signum)
+        finally:
+            raise RuntimeError("cannot join thread before it is started")
+    monkeypatch.setattr(cli, "_run", interrupted_cleanup)
+    assert cli.main(["check", "x.toml"]) == code
+    assert capsys.readouterr().err == "vgt: interrupted\n"
+
+    def plain_bug(argv):
+        raise RuntimeError("a bug")
+    monkeypatch.setattr(cli, "_run", plain_bug)
+    with pytest.raises(RuntimeError, match="a bug"):
+        cli.main(["check", "x.toml"])

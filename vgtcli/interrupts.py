@@ -11,7 +11,9 @@ heavy):
   processes before it prints the line. The handler ignores any further signal, so that a
   second Ctrl-C cannot interrupt that cleanup.
 
-The checkpoint of an interrupted ``vgt place`` stays as it was: ``--resume`` continues it.
+An error raised while an interrupt unwinds the command (a library's own cleanup failing
+half-way) counts as the interrupt (:func:`interrupt_behind`). The checkpoint of an
+interrupted ``vgt place`` stays as it was: ``--resume`` continues it.
 """
 
 from __future__ import annotations
@@ -37,6 +39,19 @@ class Interrupted(KeyboardInterrupt):
 def exit_code(exc: BaseException) -> int:
     """130 for Ctrl-C (a plain KeyboardInterrupt too), 143 for SIGTERM."""
     return 128 + getattr(exc, "signum", signal.SIGINT)
+
+
+def interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt that ``exc`` was raised while handling, if any: a library's cleanup
+    can fail while the interrupt unwinds it (joblib joining a thread it had not started
+    yet), and that failure, not the interrupt, then reaches the command line."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def _leave_now(signum, frame):

@@ -85,10 +85,13 @@ def main(argv=None) -> int:
     with interrupts.raising():
         try:
             return _run(argv)
-        except KeyboardInterrupt as exc:
+        except BaseException as exc:
+            interrupt = interrupts.interrupt_behind(exc)
+            if interrupt is None:
+                raise
             _stop_workers()
             print(interrupts.MESSAGE, file=sys.stderr)
-            return interrupts.exit_code(exc)
+            return interrupts.exit_code(interrupt)
 
 
 def _run(argv) -> int:
