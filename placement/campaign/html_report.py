@@ -60,7 +60,8 @@ def write_html_report(t: Tables) -> Path:
     links = _links_table(t.folder)
     sections = [
         ("Study and model", _overview(t, summary)),
-        ("β against the number of active links u", _beta_u(t)),
+        (("The residual" if t.residual else "β") + " against the number of active links u",
+         _beta_u(t, summary)),
         ("The truss and the chosen links", _truss(t)),
         ("β in every scenario", _heatmap(t)),
         ("Convergence of the methods", _convergence(t)),
@@ -170,8 +171,11 @@ def _overview(t: Tables, summary: dict) -> str:
         ("configurations", t.scenarios["configuration"].nunique()),
         ("load sets", ", ".join(dict.fromkeys(t.scenarios["load_set"]))),
         ("scenarios", t.scenarios["scenario"].nunique()),
-        ("objective", f"{f['objective_kind']}: {beta_label(f['objective_kind'])}, "
-         f"{f['aggregate']} over the scenarios"),
+        ("objective", f"{f['objective_kind']}: "
+         + (f"residual after correction ({f['unit']})" if t.residual
+            else beta_label(f['objective_kind']))
+         + f", {f['aggregate']} over the scenarios"),
+        *_actuator_rows(summary),
         ("u", f"{us[0]} … {us[-1]}" if len(us) > 1 else us[0]),
         ("methods", ", ".join(dict.fromkeys(p["method"]))),
         ("units", f"length {length}, force {force}"),
@@ -183,7 +187,20 @@ def _overview(t: Tables, summary: dict) -> str:
     return table(["", ""], rows, text_cols=(0, 1), table_id="overview")
 
 
-def _beta_u(t: Tables) -> str:
+def _actuator_rows(summary: dict) -> list:
+    """The overview's rows on force/stroke limits and the requirement (none without)."""
+    rows = []
+    limits = summary.get("limits")
+    if limits:
+        rows.append(("force / stroke limits", f"{limits['limited_candidates']} candidate rods "
+                     f"limited, bounds {limits['bound_min']:.4g} … {limits['bound_max']:.4g} "
+                     f"{summary.get('units', {}).get('force', '')}"))
+    if "requirement" in summary:
+        rows.append(("requirement", summary["requirement"]["message"]))
+    return rows
+
+
+def _beta_u(t: Tables, summary: dict) -> str:
     p = t.placements
     methods = list(dict.fromkeys(p["method"]))
     best = best_per_u(p)
@@ -204,6 +221,10 @@ def _beta_u(t: Tables) -> str:
                                  mode="markers" if m == "reference" else "lines+markers",
                                  marker=dict(size=max(14 - 3 * k, 5), symbol=k,
                                              line=dict(width=1.5))))
+    need = summary.get("requirement")
+    if need:
+        fig.add_hline(y=need["value"], line=dict(dash="dash", color="black", width=1.2),
+                      annotation_text=f"requirement ({need['value']:g} {need['unit']})")
     fig.update_layout(xaxis=dict(title="number of active links u", dtick=1),
                       yaxis=dict(title=t.objective_label))
     header = ["u"] + methods + ["best", "links of the best"]

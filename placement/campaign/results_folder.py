@@ -93,10 +93,15 @@ class Tables:
         return {str(k): (int(a), int(n)) for k, (a, n) in counts.iterrows() if a > 0}
 
     @property
+    def residual(self) -> bool:
+        """Whether the objective is the residual measure (else β)."""
+        return self.featured.get("measure") == "residual"
+
+    @property
     def objective_label(self) -> str:
         """The objective's axis label: ``β (energy ratio), worst scenario``."""
         agg = {"max": "worst scenario", "mean": "mean over the scenarios"}
-        if self.featured.get("measure") == "residual":
+        if self.residual:
             return (f"residual after correction ({self.featured['unit']}), "
                     f"{agg.get(self.featured['aggregate'], self.featured['aggregate'])}")
         return (f"{beta_label(self.featured['objective_kind'])}, "

@@ -81,7 +81,9 @@ def _fail(path: Path, col: str, row: int, what: str):
 
 def _numbers(values: pd.Series, path: Path, col: str, finite: bool) -> pd.Series:
     """The column as floats; a cell that is not a number (or, when ``finite``, is empty or
-    not finite) is an error."""
+    not finite) is an error; a column pandas read as integers stays as it is."""
+    if values.dtype.kind in "iu":
+        return values
     numbers = pd.to_numeric(values, errors="coerce")
     bad = values.notna() & numbers.isna()
     if bad.any():
