@@ -181,3 +181,21 @@ def test_a_bundled_study_without_limits_writes_what_it_wrote_before(tmp_path):
         for r in s["results"]:
             r.pop("seconds")
     assert summaries[0] == summaries[1]
+
+
+@pytest.mark.parametrize("extra,message", [
+    ({"limits": {"max_force": 1e3}}, "limits: force/stroke limits cannot be combined with "
+                                     "refine yet"),
+    ({"measure": "residual"}, "measure: measure = 'residual' cannot be combined with refine"),
+])
+def test_refinement_refuses_limits_and_the_residual_measure(extra, message):
+    """Refinement maximizes the unbounded β over the actuator box: a study that asks for it
+    with limits or the residual measure is refused in one line, not refined wrongly."""
+    path = ROOT / "studies" / "tilting_mast.toml"
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    assert "refine" in data
+    study_from_dict(data, path)                                   # as it is: accepted
+    with pytest.raises(StudyError) as info:
+        study_from_dict({**data, **extra}, path)
+    text = str(info.value)
+    assert text.startswith(str(path)) and message in text and "\n" not in text
