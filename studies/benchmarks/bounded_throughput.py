@@ -40,6 +40,8 @@ from vgtcore import Influence, Statics
 from vgtcore.bounded import box_qp
 from vgtcore.examples import vgt4_configurations
 
+from placement.campaign.outputs import write_csv
+
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "bounded_throughput.csv"
 LINKS = (4, 8)
@@ -105,8 +107,7 @@ def main(batch: int = 60_000, repeat: int = 5) -> pd.DataFrame:
                   f"{measured:.3f}; max KKT {res.kkt.max():.1e}, passes {res.passes}, "
                   f"fallback {res.fallback}{extra}")
     frame = pd.DataFrame(rows)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(OUT, index=False)
+    write_csv(OUT, frame)
     print(f"wrote {OUT.relative_to(ROOT)}")
     return frame
 

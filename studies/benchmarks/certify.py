@@ -49,6 +49,7 @@ import pandas as pd
 
 from memory import peak_mem_mb
 from placement.campaign.configurations import solve_configurations
+from placement.campaign.outputs import write_csv
 from placement.campaign.precompute import precompute
 from placement.campaign.runner import Progress
 from placement.campaign.study_reader import load_study
@@ -171,8 +172,7 @@ def main(time_limit: float, us, skip_mast: bool, n_jobs: int, repeat: int) -> pd
     frame = pd.DataFrame(rows)
     frame["time_limit"] = time_limit
     frame["n_jobs"] = n_jobs
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(OUT, index=False)
+    write_csv(OUT, frame)
     print(f"peak memory {frame['peak_mem_mb'].max():.0f} MiB; wrote {OUT.relative_to(ROOT)} "
           f"in {time.perf_counter() - started:.0f} s")
     return frame

@@ -40,6 +40,7 @@ import pandas as pd
 from vgtcore.examples import vgt4_configurations
 from placement.search.scenarios import build_scenarios
 from placement.search import Problem, search
+from placement.campaign.outputs import write_csv
 from memory import peak_mem_mb
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -97,8 +98,7 @@ def main(seeds: int = 20) -> pd.DataFrame:
     frame.insert(2, "load_sets", sc.n_loads)
     frame.insert(3, "candidates", sc.n_candidates)
     frame.insert(4, "u", U)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(OUT, index=False)
+    write_csv(OUT, frame)
     for method in ("ga", "ga_plain"):
         part = frame[frame["method"] == method]
         median = float(part["evaluations"].median())

@@ -53,6 +53,7 @@ from placement.search import Problem, search
 from placement.search.result import history_frame
 from vgtcore.examples import mast_model
 from vgtcore.model import LoadCase
+from placement.campaign.outputs import write_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "large_placement.csv"
@@ -196,8 +197,7 @@ def main(seeds: int = 10) -> pd.DataFrame:
                        ("precompute_seconds", precompute), ("peak_rss_bytes", peak),
                        ("overall_best", overall), ("wall_seconds", wall)):
         frame[key] = value
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(OUT, index=False)
+    write_csv(OUT, frame)
     summary(frame, overall, peak, sc.memory, wall, seeds)
     return frame
 

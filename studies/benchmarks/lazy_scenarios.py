@@ -36,6 +36,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from placement.campaign.outputs import write_csv
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 OUT = ROOT / "results" / "benchmarks" / "lazy_scenarios.csv"
@@ -103,8 +105,7 @@ def main() -> pd.DataFrame:
         print(f"M = {M}: lazy/dense memory {lz['peak_rss_mb'] / dense.loc[M, 'peak_rss_mb']:.2f}, "
               f"precompute time {lz['precompute_s'] / dense.loc[M, 'precompute_s']:.2f}, GA time "
               f"{lz['search_s'] / dense.loc[M, 'search_s']:.2f}, same answer: {lz['same_as_dense']}")
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(OUT, index=False)
+    write_csv(OUT, frame)
     print(f"wrote {OUT.relative_to(ROOT)}")
     return frame
 

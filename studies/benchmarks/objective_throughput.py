@@ -53,6 +53,7 @@ from vgtcore.examples import vgt4_configurations
 from vgtcore.limits import Limits
 from placement.search.objective import Objective
 from placement.search.scenarios import build_scenarios
+from placement.campaign.outputs import write_csv
 from memory import peak_mem_mb
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -180,8 +181,7 @@ def main(quick: bool = False) -> pd.DataFrame:
                                         measure))
                 report(rows[-1])
     frame = pd.DataFrame(rows)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(OUT, index=False)
+    write_csv(OUT, frame)
     print(f"wrote {OUT.relative_to(ROOT)}")
     return frame
 

@@ -27,6 +27,7 @@ from vgtcore import load_model
 from vgtcore.examples import vgt4_configurations
 
 from placement.search import Problem, build_scenarios
+from placement.campaign.outputs import write_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "one_failure.csv"
@@ -77,8 +78,7 @@ def main():
                              "refactor_over_downdate": t2 / t1,
                              "max_abs_diff": float(np.abs(fast - slow).max())})
                 print(rows[-1])
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(OUT, index=False)
+    write_csv(OUT, pd.DataFrame(rows))
     print(f"wrote {OUT}")
 
 

@@ -62,7 +62,7 @@ import pandas as pd                                                   # noqa: E4
 
 from placement import parallel                                                 # noqa: E402
 from placement.campaign.configurations import solve_configurations            # noqa: E402
-from placement.campaign.outputs import Checkpoint                             # noqa: E402
+from placement.campaign.outputs import Checkpoint, write_csv                  # noqa: E402
 from placement.campaign import precompute as campaign_precompute          # noqa: E402
 from placement.campaign.runner import Progress                                # noqa: E402
 from placement.campaign.searches import CAMPAIGN_OPTIONS, CHECKPOINT_EVERY, run_seed  # noqa: E402
@@ -227,8 +227,7 @@ def main(repeat: int = 3) -> pd.DataFrame:
                         **cold_memory})
     frame = pd.DataFrame(rows)
     frame.insert(5, "blas_threads", os.environ["OPENBLAS_NUM_THREADS"])
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(OUT, index=False)
+    write_csv(OUT, frame)
     with pd.option_context("display.width", 200, "display.max_colwidth", 80):
         print(frame.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; wrote "
