@@ -245,3 +245,31 @@ def test_two_simultaneous_resumes_of_one_folder_do_not_both_run(tmp_path, capsys
     code = main(["place", str(study), "--output", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "holds an unfinished run" in err and "in use" not in err
+
+
+def test_a_random_load_sets_chunks_are_read_back_not_taken_for_damaged(tmp_path):
+    """A random load set adds error columns to g beside its mean: a resumed precompute reads
+    such chunks back as they were saved (it once expected one column per load set, called
+    every chunk damaged and computed it again)."""
+    import warnings
+    from placement.campaign.configurations import solve_configurations
+    from placement.campaign.precompute import precompute
+    from placement.campaign.runner import Progress
+    from placement.campaign.study_reader import study_from_dict
+    from vgtcore.examples import warren
+    from vgtcore.model import model_to_dict
+
+    data = model_to_dict(warren(bays=4))
+    (tmp_path / "w.json").write_text(json.dumps(data))
+    study = study_from_dict({"model": "w.json", "loads": [
+        "F1", {"name": "fab", "kind": "random", "length_sigma": {"default": 1e-4}}]},
+        tmp_path / "s.toml")
+    ckpt, bar = Checkpoint(tmp_path / "out"), Progress(quiet=True)
+    configs = solve_configurations(study, ckpt, bar)
+    first = precompute(study, configs, ckpt, 1, bar)
+    assert first.g.shape[1] > len(study.loads)            # the error columns are there
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                    # a "damaged ... computed again" note
+        again = precompute(study, configs, ckpt, 1, bar)
+    np.testing.assert_array_equal(again.g, first.g)
+    np.testing.assert_array_equal(again.Phi, first.Phi)

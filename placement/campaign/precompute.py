@@ -39,9 +39,10 @@ def _chunk_forms(names: tuple, model, coords: np.ndarray, candidates: tuple, loa
     return {"Phi": s.diagonal() if s.lazy else s.Phi, "g": s.g, "twoV": s.twoV}
 
 
-def _chunk_arrays(n: int, c: int, L: int, storage: str) -> dict:
-    """The arrays of a saved chunk of ``n`` configurations: dtype and shape of each."""
-    return {"Phi": ("f8", (n, c, c) if storage == "dense" else (n, c)), "g": ("f8", (n, L, c)),
+def _chunk_arrays(n: int, c: int, L: int, C: int, storage: str) -> dict:
+    """The arrays of a saved chunk of ``n`` configurations (``L`` load sets, ``C`` load
+    columns: a random set has its error columns beside its mean): dtype and shape of each."""
+    return {"Phi": ("f8", (n, c, c) if storage == "dense" else (n, c)), "g": ("f8", (n, C, c)),
             "twoV": ("f8", (n, L))}
 
 
@@ -57,14 +58,14 @@ def precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar,
     candidates = tuple(model.rod_ids[i] for i in study.candidates)
     layout = column_layout(model, {ls.name: dict(ls.cases) for ls in study.loads},
                            study.objective)
-    storage = choose_storage(storage or study.storage, M, len(candidates),
-                             len(study.loads) + sum(layout),
+    L = len(study.loads)
+    storage = choose_storage(storage or study.storage, M, len(candidates), L + sum(layout),
                              study.path)
     chunks = [slice(start, min(start + CHUNK, M)) for start in range(0, M, CHUNK)]
     prefix = ("precompute" if storage == "dense" else "precompute_lazy") + tag  # auto may differ
     names = [f"{prefix}_{k:04d}" for k in range(len(chunks))]
-    saved = [ckpt.recall_npz(name, _chunk_arrays(s.stop - s.start, len(candidates),
-                                                 len(study.loads), storage))
+    saved = [ckpt.recall_npz(name, _chunk_arrays(s.stop - s.start, len(candidates), L,
+                                                 L + sum(layout), storage))
              for name, s in zip(names, chunks)]     # a damaged chunk is None: computed again
     computed = parallel.parallel_imap(
         _chunk_forms, [(configs.names[s], model, configs.coords[s], candidates, study.loads,
