@@ -44,6 +44,7 @@ import itertools
 import math
 import weakref
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy import sparse
@@ -53,6 +54,7 @@ from scipy.sparse.csgraph import connected_components
 from placement.search.objective import (Objective, noise_floor, pivot_threshold,
                                        semidefinite_reduction)
 from placement.search.lazy import block_positions
+from placement.search.measures import measured
 from placement.search.problem import Problem
 from placement.search.scenarios import ScenarioSet
 
@@ -443,7 +445,8 @@ class PoolBound:
                                   np.cumsum(self.y ** 2, axis=2)], axis=2)  # (M, C, n+1)
         self.corrects = sc.twoV > 0
         self.twoV = np.where(self.corrects, sc.twoV, 1.0)
-        self.measured = problem.objective().measured        # β → the problem's measure
+        self.measured = partial(measured, twoV=sc.twoV, objective=sc.objective,
+                                measure=problem.measure)       # β → the problem's measure
 
     def root_betas(self) -> np.ndarray:
         """The measure of each scenario (n_s,) with every ranked candidate active (β for
