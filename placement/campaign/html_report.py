@@ -36,7 +36,7 @@ from plotly.offline import get_plotlyjs
 
 from placement.campaign.columns import beta_label, unit_column
 from placement.campaign.outputs import write_text
-from placement.campaign.results_folder import (Tables, best_per_u, read_table, scenario_grid,
+from placement.campaign.results_folder import (Tables, best_per_u, scenario_grid,
                                                 search_path)
 from placement.campaign.truss_views import STYLES, roles
 
@@ -57,7 +57,6 @@ code { font-size: 0.9em; }
 def write_html_report(t: Tables) -> Path:
     """Write ``report.html`` into the folder of ``t``; return its path."""
     summary = _summary(t.folder)
-    links = _links_table(t.folder)
     sections = [
         ("Study and model", _overview(t, summary)),
         (("The residual" if t.residual else "β") + " against the number of active links u",
@@ -65,7 +64,7 @@ def write_html_report(t: Tables) -> Path:
         ("The truss and the chosen links", _truss(t)),
         ("β in every scenario", _heatmap(t)),
         ("Convergence of the methods", _convergence(t)),
-        ("Forces, strokes and utilization of the links", _links(t, links)),
+        ("Forces, strokes and utilization of the links", _links(t, t.link_rows)),
         ("Provenance", _provenance(t, summary)),
     ]
     title = html.escape(f"vgt campaign: {summary.get('study', t.folder.name)}")
@@ -85,14 +84,6 @@ def _summary(folder: Path) -> dict:
         return json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
-
-
-def _links_table(folder: Path):
-    """links.csv (force and stroke per link and scenario), or None when it is missing."""
-    if not (folder / "links.csv").is_file():
-        return None
-    return read_table(folder, "links.csv", ("method", "u", "scenario", "configuration",
-                                            "load_set", "link"))
 
 
 # ---------------------------------------------------------------------------------------

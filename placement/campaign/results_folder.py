@@ -77,16 +77,16 @@ class Tables:
         self.u = int(self.featured["u"])
         self.links = {(r["method"], int(r["u"])): read_links(r["links"], "placements.csv")
                       for _, r in self.placements.iterrows()}
+        self.link_rows = (read_table(folder, "links.csv") if (folder / "links.csv").is_file()
+                          else None)          # force and stroke per link and scenario
         self.saturated = self._saturated()
 
     def _saturated(self) -> dict[str, tuple[int, int]]:
         """{link: (scenarios at its bound, scenarios)} of the featured placement's links
         that sit at their force or stroke limit somewhere (``links.csv`` with limits); {}
         without limits."""
-        if not (self.folder / "links.csv").is_file():
-            return {}
-        links = read_table(self.folder, "links.csv", ("method", "u", "link"))
-        if "saturated" not in links.columns:
+        links = self.link_rows
+        if links is None or "saturated" not in links.columns:
             return {}
         rows = links[(links["method"] == self.featured["method"]) & (links["u"] == self.u)]
         counts = rows["saturated"].groupby(rows["link"], sort=False).agg(["sum", "size"])
