@@ -16,7 +16,8 @@ read-only memmaps) and carry their own seeds, so results never depend on the bac
 
 Worker processes never outlive the work: loky workers are started with SIGINT and SIGTERM
 blocked (a Ctrl-C reaches the whole process group, and a worker still importing its modules
-would print a traceback), then ignore Ctrl-C — the parent handles it — and leave as soon as
+would print a traceback; the resource tracker is started first, because its own start unblocks
+them), then ignore Ctrl-C — the parent handles it — and leave as soon as
 their parent process is gone, even after a ``kill -9`` of it (:func:`_worker_start`).
 :func:`stop_workers` kills them (an interrupted command calls it).
 """
@@ -27,6 +28,8 @@ import os
 import signal
 import threading
 import time
+import warnings
+import weakref
 from contextlib import contextmanager, nullcontext
 
 import joblib
@@ -71,9 +74,32 @@ def parallel_imap(func, arg_tuples, n_jobs=None):
     setup = (joblib.parallel_config(backend="loky", initializer=_worker_start,
                                     initargs=(os.getpid(),)) if loky else nullcontext())
     _started = _started or loky
+    if loky:
+        _start_resource_tracker()
     with setup, _signals_blocked():           # workers start with them blocked (module doc)
-        return joblib.Parallel(n_jobs=jobs, return_as="generator")(
+        outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(
             joblib.delayed(func)(*args) for args in arg_tuples)
+    results = _consumed(outputs)
+    _unfinished.add(results)
+    return results
+
+
+#: joblib's warning when its generator is dropped before the end: advice to a developer
+#: about the task iterator; here it only ever follows an error or an interrupt, reported
+#: on their own
+_LEFT_EARLY = r".*(tasks have been successfully executed|tasks which were still being processed)"
+
+
+def _consumed(outputs):
+    """``outputs`` (joblib's generator), closed without joblib's early-exit warning when
+    the consumer stops before the end."""
+    try:
+        for result in outputs:        # not ``yield from``: it would close ``outputs`` itself
+            yield result
+    finally:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=_LEFT_EARLY, category=UserWarning)
+            outputs.close()
 
 
 #: seconds between two checks of a loky worker that its parent process is alive
@@ -81,6 +107,8 @@ PARENT_CHECK_SECONDS = 0.5
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 #: whether this process has started loky workers (so that :func:`stop_workers` has work)
 _started = False
+#: the result iterators handed out and not yet finished (:func:`stop_workers` closes them)
+_unfinished = weakref.WeakSet()
 
 
 @contextmanager
@@ -92,6 +120,15 @@ def _signals_blocked():
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _start_resource_tracker() -> None:
+    """Start the standard library's resource tracker now, before the signals are blocked:
+    loky starts it with its first worker if it is not running, and its start (Python 3.11)
+    unblocks SIGINT and SIGTERM in the calling thread instead of restoring the mask it found,
+    so that the workers launched right after it would start unprotected."""
+    from multiprocessing import resource_tracker
+    resource_tracker.ensure_running()
 
 
 def _worker_start(parent: int) -> None:
@@ -111,8 +148,12 @@ def _watch_parent(parent: int) -> None:
 
 
 def stop_workers() -> None:
-    """Kill the loky worker processes this process started (none: nothing to do)."""
+    """Close the result iterators still open (an interrupt left them behind, and garbage
+    collection would close them at some later moment), then kill the loky worker processes
+    this process started (none: nothing to do)."""
     global _started
+    for results in list(_unfinished):
+        results.close()
     if _started:
         from joblib.externals.loky import get_reusable_executor
         get_reusable_executor(reuse=True).shutdown(wait=True, kill_workers=True)

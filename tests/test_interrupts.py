@@ -6,6 +6,7 @@ The signals go to the whole process group, as a terminal's Ctrl-C does (the work
 too), at start-up (while the modules load), while the loky workers start, and while they
 work."""
 
+import json
 import os
 import signal
 import subprocess
@@ -176,3 +177,32 @@ def test_an_error_raised_while_an_interrupt_unwinds_is_the_interrupt(monkeypatch
     monkeypatch.setattr(cli, "_run", plain_bug)
     with pytest.raises(RuntimeError, match="a bug"):
         cli.main(["check", "x.toml"])
+
+
+LAUNCH_MASKS = """
+import json, signal
+from joblib.externals.loky.backend import fork_exec as launcher
+from placement import parallel
+masks, launch = [], launcher.fork_exec
+def recording(cmd, keep_fds, env=None):
+    masks.append(sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])))
+    return launch(cmd, keep_fds, env)
+launcher.fork_exec = recording
+with parallel.backend("loky"):
+    assert parallel.parallel_map(abs, [(-1,), (-2,), (-3,)], n_jobs=2) == [1, 2, 3]
+print(json.dumps(masks))
+"""
+
+
+def test_every_worker_is_launched_with_the_signals_blocked():
+    """Timing-independent form of the test above: in a fresh interpreter (no resource
+    tracker running yet), each loky worker is launched from a thread that holds SIGINT and
+    SIGTERM back, so that a Ctrl-C reaching a worker still in Python's own start-up stays
+    pending instead of printing "Fatal Python error" (the standard library's resource
+    tracker, started by loky with the first worker, used to unblock them just before)."""
+    done = subprocess.run([sys.executable, "-c", LAUNCH_MASKS], capture_output=True,
+                          text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    masks = json.loads(done.stdout)
+    assert len(masks) == 2
+    assert all(set(m) >= {signal.SIGINT, signal.SIGTERM} for m in masks), masks

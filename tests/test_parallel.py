@@ -85,3 +85,18 @@ def test_vgt_precompute_is_bit_identical_for_one_and_two_jobs():
     two = build_scenarios(full, configs, n_jobs=2)
     for key in ("Phi", "g", "twoV"):
         np.testing.assert_array_equal(getattr(one, key), getattr(two, key))
+
+
+def test_stop_workers_closes_an_unfinished_result_iterator_without_joblib_s_warning():
+    """An interrupt leaves the consumer of :func:`parallel.parallel_imap` behind; stopping
+    the workers closes the iterator at once (not at some later garbage collection) and
+    without joblib's advice about tasks cancelled, which would follow ``vgt: interrupted``."""
+    import time
+    import warnings
+    with parallel.backend("loky"), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = parallel.parallel_imap(time.sleep, [(0.0,)] + [(0.5,)] * 4, n_jobs=2)
+        assert next(results) is None
+        parallel.stop_workers()
+        assert list(results) == []
+    assert [str(w.message) for w in caught] == []
