@@ -79,9 +79,8 @@ def parallel_imap(func, arg_tuples, n_jobs=None):
     with setup, _signals_blocked():           # workers start with them blocked (module doc)
         outputs = joblib.Parallel(n_jobs=jobs, return_as="generator")(
             joblib.delayed(func)(*args) for args in arg_tuples)
-    results = _consumed(outputs)
-    _unfinished.add(results)
-    return results
+        _unfinished.add(outputs)              # before a signal held back here is delivered
+    return _consumed(outputs)
 
 
 #: joblib's warning when its generator is dropped before the end: advice to a developer
@@ -97,9 +96,13 @@ def _consumed(outputs):
         for result in outputs:        # not ``yield from``: it would close ``outputs`` itself
             yield result
     finally:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=_LEFT_EARLY, category=UserWarning)
-            outputs.close()
+        _close_quietly(outputs)
+
+
+def _close_quietly(outputs) -> None:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=_LEFT_EARLY, category=UserWarning)
+        outputs.close()
 
 
 #: seconds between two checks of a loky worker that its parent process is alive
@@ -107,7 +110,8 @@ PARENT_CHECK_SECONDS = 0.5
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 #: whether this process has started loky workers (so that :func:`stop_workers` has work)
 _started = False
-#: the result iterators handed out and not yet finished (:func:`stop_workers` closes them)
+#: joblib's result generators not yet finished or collected (:func:`stop_workers` closes
+#: them)
 _unfinished = weakref.WeakSet()
 
 
@@ -152,8 +156,8 @@ def stop_workers() -> None:
     collection would close them at some later moment), then kill the loky worker processes
     this process started (none: nothing to do)."""
     global _started
-    for results in list(_unfinished):
-        results.close()
+    for outputs in list(_unfinished):
+        _close_quietly(outputs)
     if _started:
         from joblib.externals.loky import get_reusable_executor
         get_reusable_executor(reuse=True).shutdown(wait=True, kill_workers=True)

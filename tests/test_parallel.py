@@ -100,3 +100,22 @@ def test_stop_workers_closes_an_unfinished_result_iterator_without_joblib_s_warn
         parallel.stop_workers()
         assert list(results) == []
     assert [str(w.message) for w in caught] == []
+
+
+def test_an_interrupt_before_the_iterator_is_handed_out_is_closed_quietly(monkeypatch):
+    """A Ctrl-C held back while the workers start is delivered as :func:`parallel_imap`
+    leaves its blocked section, before the caller has the iterator: stopping the workers
+    still closes joblib's generator, with no warning then or when the interrupt is freed."""
+    import time
+    import warnings
+
+    def interrupted(outputs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(parallel, "_consumed", interrupted)
+    with parallel.backend("loky"), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            parallel.parallel_imap(time.sleep, [(0.5,)] * 4, n_jobs=2)
+        except KeyboardInterrupt:
+            parallel.stop_workers()
+    assert [str(w.message) for w in caught] == [] and not parallel._unfinished
