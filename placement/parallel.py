@@ -154,14 +154,38 @@ def _watch_parent(parent: int) -> None:
 def stop_workers() -> None:
     """Close the result iterators still open (an interrupt left them behind, and garbage
     collection would close them at some later moment), then kill the loky worker processes
-    this process started (none: nothing to do)."""
+    this process started (none: nothing to do). Both shut the pool down under loky's own
+    threads, which can fail on the way (:func:`_pool_threads_quiet`)."""
     global _started
-    for outputs in list(_unfinished):
-        _close_quietly(outputs)
-    if _started:
-        from joblib.externals.loky import get_reusable_executor
-        get_reusable_executor(reuse=True).shutdown(wait=True, kill_workers=True)
-        _started = False
+    with _pool_threads_quiet():
+        for outputs in list(_unfinished):
+            _close_quietly(outputs)
+        if _started:
+            from joblib.externals.loky import get_reusable_executor
+            get_reusable_executor(reuse=True).shutdown(wait=True, kill_workers=True)
+            _started = False
+
+
+#: the threads of a loky pool (its manager and its queues' feeders)
+_POOL_THREADS = ("ExecutorManagerThread", "QueueFeederThread")
+
+
+@contextmanager
+def _pool_threads_quiet():
+    """Inside the block an exception that ends one of the pool's own threads is not printed:
+    killing the workers cancels the queued tasks, and loky's manager thread, still moving
+    them to the workers' queue, can then fail on one it no longer knows (``KeyError``) —
+    noise about a pool that is being torn down on purpose. Other threads' are printed."""
+    previous = threading.excepthook
+
+    def hook(args):
+        if args.thread is None or not args.thread.name.startswith(_POOL_THREADS):
+            previous(args)
+    threading.excepthook = hook
+    try:
+        yield
+    finally:
+        threading.excepthook = previous
 
 
 @contextmanager

@@ -119,3 +119,23 @@ def test_an_interrupt_before_the_iterator_is_handed_out_is_closed_quietly(monkey
         except KeyboardInterrupt:
             parallel.stop_workers()
     assert [str(w.message) for w in caught] == [] and not parallel._unfinished
+
+
+def test_while_the_workers_stop_only_the_pool_s_own_threads_fail_quietly(monkeypatch):
+    """loky's manager thread can fail while the pool is killed under it; that is not printed
+    (it followed ``vgt: interrupted``), an exception of any other thread still is."""
+    import threading
+    printed = []
+
+    def hook(args):
+        printed.append(args.thread.name)
+    monkeypatch.setattr(threading, "excepthook", hook)
+
+    def fail():
+        raise KeyError(1)
+    with parallel._pool_threads_quiet():
+        for name in ("ExecutorManagerThread", "QueueFeederThread", "mine"):
+            thread = threading.Thread(target=fail, name=name)
+            thread.start()
+            thread.join()
+    assert printed == ["mine"] and threading.excepthook is hook     # and put back after
