@@ -108,7 +108,9 @@ def test_a_signal_during_start_up_is_one_line(tmp_path, sig, code, delay):
     assert not (tmp_path / "out").exists()                # nothing was started
 
 
-def test_ctrl_c_while_the_workers_start_kills_them_and_the_run_resumes(tmp_path, monkeypatch):
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_the_workers_start_kills_them_and_the_run_resumes(tmp_path, monkeypatch,
+                                                                        sig, code):
     study = write_study(tmp_path, 12)
     ref = tmp_path / "ref"
     monkeypatch.setattr(runner, "draw_report", lambda out: [])      # the tables are compared
@@ -117,8 +119,8 @@ def test_ctrl_c_while_the_workers_start_kills_them_and_the_run_resumes(tmp_path,
     proc = start(study, out)
     wait_for(lambda: len(workers(proc)) >= 2, proc)       # loky's tracker and first worker
     children = workers(proc)
-    os.killpg(proc.pid, signal.SIGINT)                    # a terminal's Ctrl-C: every process
-    ended_interrupted(proc, 130)
+    os.killpg(proc.pid, sig)                              # as a terminal's Ctrl-C: every process
+    ended_interrupted(proc, code)
     assert all_gone(children)
     assert (out / ".checkpoint" / "study.json").is_file() and not (out / ".lock").exists()
     done = subprocess.run([sys.executable, "-m", "vgtcli", "place", str(study), "--output",
