@@ -93,7 +93,7 @@ def _consumed(outputs):
     """``outputs`` (joblib's generator), closed without joblib's early-exit warning when
     the consumer stops before the end."""
     try:
-        for result in outputs:        # not ``yield from``: it would close ``outputs`` itself
+        for result in outputs:  # noqa: UP028 (``yield from`` would close ``outputs`` itself)
             yield result
     finally:
         _close_quietly(outputs)
