@@ -16,10 +16,11 @@ read-only memmaps) and carry their own seeds, so results never depend on the bac
 
 Worker processes never outlive the work: loky workers are started with SIGINT and SIGTERM
 blocked (a Ctrl-C reaches the whole process group, and a worker still importing its modules
-would print a traceback; the resource tracker is started first, because its own start unblocks
-them), then ignore Ctrl-C — the parent handles it — and leave as soon as
-their parent process is gone, even after a ``kill -9`` of it (:func:`_worker_start`).
-:func:`stop_workers` kills them (an interrupted command calls it).
+would print a traceback; the resource tracker is started before, because its own start
+unblocks them), then ignore Ctrl-C — the parent handles it — and leave as soon as their
+parent process is gone, even after a ``kill -9`` of it (:func:`_worker_start`).
+:func:`stop_workers` closes the result iterators an interrupt left open and kills the
+workers, quietly (an interrupted command calls it before it prints its one line).
 """
 
 from __future__ import annotations
