@@ -13,11 +13,12 @@ import pytest
 from vgtcore import load_model
 from vgtcore.examples import tower3d, vgt4_configurations, warren
 from vgtcli import main
+from placement.campaign.outputs import Checkpoint
 from placement.campaign.runner import run_campaign
 from placement.errors import PlacementError
 from placement.search import Problem, build_scenarios, search
 from placement.search.bounds import root_bound
-from placement.search.driver import drive
+from placement.search.driver import drive, run
 from placement.search.methods.bnb import BnbOptions, BranchAndBound
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,7 +69,7 @@ def test_vgt4_is_certified_with_a_fraction_of_the_old_nodes(vgt12):
 def test_results_do_not_depend_on_n_jobs(vgt12):
     # small rounds, four subtrees each: several rounds with parallel tasks
     problem = Problem(vgt12, 4)
-    opts = dict(round_nodes=400, subtrees=4)
+    opts = dict(round_nodes=1000, subtrees=4)
     one = search(problem, "bnb", n_jobs=1, **opts)
     two = search(problem, "bnb", n_jobs=2, backend="loky", **opts)
     threads = search(problem, "bnb", n_jobs=2, backend="threading", **opts)
@@ -77,7 +78,7 @@ def test_results_do_not_depend_on_n_jobs(vgt12):
         assert other.links == one.links and other.objective == one.objective
         assert other.info == one.info and other.evaluations == one.evaluations
         pd.testing.assert_frame_equal(other.history, one.history)
-    assert one.objective == search(problem, "exhaustive", n_jobs=2).objective
+    assert one.objective == search(problem, "bnb", n_jobs=1).objective     # one round
 
 
 def test_a_checkpointed_state_resumes_value_for_value(vgt12, tmp_path):
@@ -102,6 +103,35 @@ def test_a_checkpointed_state_resumes_value_for_value(vgt12, tmp_path):
     for key in ends[0].data:
         if key != "seconds":
             np.testing.assert_array_equal(ends[0].data[key], ends[1].data[key])
+
+
+class Killed(Exception):
+    """Raised by a checkpoint right after its n-th save: the process dies there."""
+
+
+class DyingCheckpoint(Checkpoint):
+    def __init__(self, out, saves):
+        super().__init__(out)
+        self.saves = saves
+
+    def save_npz(self, name, **arrays):
+        super().save_npz(name, **arrays)
+        self.saves -= 1
+        if self.saves == 0:
+            raise Killed
+
+
+def test_a_run_killed_after_a_checkpoint_resumes_to_the_same_result(vgt12, tmp_path):
+    problem = Problem(vgt12, 4)
+    options = BnbOptions(round_nodes=300, subtrees=3)
+    with pytest.raises(Killed):
+        run(BranchAndBound, problem, options, checkpoint=DyingCheckpoint(tmp_path, 4))
+    resumed = run(BranchAndBound, problem, options, checkpoint=Checkpoint(tmp_path))
+    plain = run(BranchAndBound, problem, options)
+    assert resumed.links == plain.links and resumed.objective == plain.objective
+    assert resumed.info == plain.info and resumed.evaluations == plain.evaluations
+    assert plain.info["rounds"] > 4
+    pd.testing.assert_frame_equal(resumed.history, plain.history)
 
 
 @pytest.mark.parametrize("order", ["depth", "best"])

@@ -20,7 +20,8 @@ Three cases, the worst-case energy objective (eqs 22-27) throughout:
   seconds of exploration (``--time-limit``, 600 by default), ``n_jobs`` workers.
 * ``mast`` — the 1,513-rod lattice mast of ``large_placement.py``, u = 8, 10 configurations
   × 3 load sets: ``ga`` (seed 0, the defaults) for the best known value, then ``bnb`` with
-  ``order="best"`` and the same time limit; the gap is taken to the best value either found.
+  the same time limit (depth first: ``order="best"`` keeps every open node, 5.8 GB here,
+  for the same bound); the gap is taken to the best value either found.
 
 Per row: ``value`` (the objective of the set returned), ``lower_bound`` (the method's proven
 bound: its value when certified, else the least bound over its open nodes; for ``ga`` the
@@ -140,7 +141,7 @@ def mast_rows(time_limit: float, n_jobs: int) -> list[dict]:
     ga = search(problem, "ga", seed=0, n_jobs=1)
     t_ga = time.perf_counter() - t
     t = time.perf_counter()
-    bnb = search(problem, "bnb", n_jobs=n_jobs, time_limit=time_limit, order="best")
+    bnb = search(problem, "bnb", n_jobs=n_jobs, time_limit=time_limit)
     t_bnb = time.perf_counter() - t
     best = min(ga.objective, bnb.objective)
     rows = [row("mast", problem, "ga", ga, best, t_ga, bound=root_bound(problem)),

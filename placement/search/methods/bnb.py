@@ -119,9 +119,9 @@ class BnbState(RunState):
         return cls(**{f: getattr(base, f) for f in base.__dataclass_fields__}, stack=tuple(stack))
 
 
-def _explore(tree: Tree, items: list, value: float, budget: int, seconds):
+def _explore(tree: Tree, items: list, value: float, budget: int, deadline):
     """One subtree task (module level, for joblib workers)."""
-    return tree.explore(items, value, budget, seconds)
+    return tree.explore(items, value, budget, deadline)
 
 
 class BranchAndBound(SearchMethod):
@@ -182,8 +182,9 @@ class BranchAndBound(SearchMethod):
             left = o.node_limit - int(data["nodes"])
             budgets = [min(o.round_nodes, left // n_tasks + (i < left % n_tasks))
                        for i in range(n_tasks)]
-        seconds = o.time_limit - float(data["seconds"]) if o.time_limit else None
-        parts = parallel_map(_explore, [(self.tree, [item], state.value, budget, seconds)
+        deadline = (time.time() + o.time_limit - float(data["seconds"]) if o.time_limit
+                    else None)                     # one for every task, queued ones too
+        parts = parallel_map(_explore, [(self.tree, [item], state.value, budget, deadline)
                                         for item, budget in zip(tops, budgets)],
                              n_jobs=self.n_jobs)
         objective = self.counted(state)

@@ -220,17 +220,17 @@ class Tree:
                  "bound": bound}], float(bound[0])
 
     # -- exploring ----------------------------------------------------------------------
-    def explore(self, items: list, value: float, budget: int, seconds=None) -> Explored:
+    def explore(self, items: list, value: float, budget: int, deadline=None) -> Explored:
         """Depth first from ``items`` (the last one first) until they are done, ``budget``
-        nodes have been processed or ``seconds`` have passed; leaves below ``value``
-        improve the incumbent."""
-        deadline = None if seconds is None else time.perf_counter() + seconds
+        nodes have been processed or the wall clock (``time.time()``, comparable between
+        the processes of a machine) has passed ``deadline``; leaves below ``value`` improve
+        the incumbent."""
         objective = copy.copy(self.objective)            # own counters: tasks may be threads
         objective.evaluations = objective.scenario_evaluations = 0
         out = Explored(items=list(items), best=None, value=value, evaluations=0,
                        scenario_evaluations=0, bounds=0, leaves=0, pruned=0, nodes=0)
         while out.items and out.nodes < budget and (deadline is None
-                                                     or time.perf_counter() < deadline):
+                                                     or time.time() < deadline):
             item = out.items.pop()
             if item_size(item) > budget - out.nodes:          # exactly ``budget`` nodes
                 item, rest = split_item(item, budget - out.nodes)
