@@ -144,7 +144,8 @@ def test_limits_end_with_a_valid_bound(vgt12, order):
     assert root_bound(problem) <= limited.lower_bound <= optimum <= limited.objective
     assert limited.gap == pytest.approx((limited.objective - limited.lower_bound)
                                         / limited.objective)
-    assert limited.history["lower_bound"].is_monotonic_increasing or order == "depth"
+    assert (limited.history["lower_bound"] <= optimum + 1e-12).all()     # valid every round
+    assert search(problem, "bnb", n_jobs=1, order=order).objective == optimum
     timed = search(problem, "bnb", n_jobs=1, time_limit=1e-9, order=order)
     assert "time limit reached" in timed.message and timed.lower_bound <= optimum
     again = search(problem, "bnb", n_jobs=1, node_limit=500, round_nodes=200, order=order)

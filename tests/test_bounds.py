@@ -17,7 +17,8 @@ from vgtcore.examples import tower3d, vgt4_configurations, warren
 from placement.search import Problem, build_scenarios, search
 from placement.search.bounds import (LagrangianBound, base_beta, block_options,
                                      coupling_blocks, lagrange_weights, relative_gap,
-                                     root_bound, scenario_gains, split_blocks)
+                                     root_bound, scenario_gains, semidefinite_factor,
+                                     split_blocks)
 from placement.search.scenarios import ScenarioSet
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -243,7 +244,6 @@ def test_the_docs_example_runs():
 def test_the_blocked_pool_factor_gives_every_pool_its_projection():
     # q(R) for every leading pool R from the prefix sums of y² (PoolBound), against the
     # pseudo-inverse, for a rank-deficient Φ larger than one panel (and a dependent column)
-    from placement.search.bounds import semidefinite_factor
     rng = np.random.default_rng(2)
     M, n, L, rank = 2, 150, 2, 110
     B = rng.normal(size=(M, rank, n))

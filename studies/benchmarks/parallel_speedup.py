@@ -15,8 +15,9 @@ The phases of ``vgt place studies/paper_vgt.toml``, driven through the placement
   at u = 12 with the study's settings: 3 starts of 100 × 250 (stall 60), in parallel over
   the starts;
 * ``search_exhaustive`` — ``exhaustive`` at u = 3 (C(93, 3) = 129,766 sets) in blocks of
-  16,384 sets, in parallel over the blocks (not a method of the study; ``bnb`` and the
-  study's greedy+swap and random have no parallel part and are not timed);
+  16,384 sets, in parallel over the blocks (not a method of the study; the study's
+  greedy+swap and random have no parallel part, and its ``bnb`` runs in parallel only from
+  a second round on, which no u of the study reaches: none is timed);
 * ``calibration_long`` / ``calibration_short`` — CPU-bound pure-Python tasks that need no
   data: 4 of ~0.1 s (the speedup the machine allows at that moment; it is shared with other
   jobs), and 8 of ~12 ms, the size and number of the precompute's tasks (what joblib and
