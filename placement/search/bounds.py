@@ -66,8 +66,8 @@ BLOCK_OPTIONS = 4096
 TABLE_BYTES = 64 * 2**20
 #: largest block whose pool β the root bound computes (larger ones: gain ≤ 1)
 POOL_LIMIT = 400
-#: rows of a dense Φ compared at a time when the blocks are found
-ROW_CHUNK = 256
+#: bytes of the rows of a dense Φ compared at a time when the blocks are found
+ROW_CHUNK_BYTES = 32 * 2**20
 
 
 def relative_gap(value: float, bound: float) -> float:
@@ -94,8 +94,9 @@ def coupling_blocks(scenarios: ScenarioSet, tol: float = COUPLING_TOL) -> list[n
         chunks = ((block_positions(b, c), scenarios.Phi.rows(b))
                   for b in range(scenarios.Phi.n_blocks))
     else:
+        rows = max(1, ROW_CHUNK_BYTES // (8 * c * scenarios.n_configurations))
         chunks = ((J, scenarios.Phi[:, J].transpose(1, 2, 0))
-                  for J in np.array_split(np.arange(c), -(-c // ROW_CHUNK)))
+                  for J in np.array_split(np.arange(c), -(-c // rows)))
     rows, cols = [], []
     for J, part in chunks:                                             # part (|J|, c, M)
         big = np.abs(part) > tol * root[:, J].T[:, None, :] * root.T[None, :, :]

@@ -233,7 +233,8 @@ class BranchAndBound(SearchMethod):
         if o.node_limit and nodes >= o.node_limit:
             return f"node limit reached ({nodes:,} nodes): gap {gap:.3g}"
         if o.time_limit and float(d["seconds"]) >= o.time_limit:
-            return f"time limit reached ({float(d['seconds']):.1f} s, {nodes:,} nodes): gap {gap:.3g}"
+            return (f"time limit reached ({float(d['seconds']):.1f} s, {nodes:,} nodes): "
+                    f"gap {gap:.3g}")
         return ""
 
     def state_from_arrays(self, arrays) -> BnbState:
