@@ -94,9 +94,9 @@ def coupling_blocks(scenarios: ScenarioSet, tol: float = COUPLING_TOL) -> list[n
         chunks = ((block_positions(b, c), scenarios.Phi.rows(b))
                   for b in range(scenarios.Phi.n_blocks))
     else:
-        rows = max(1, ROW_CHUNK_BYTES // (8 * c * scenarios.n_configurations))
+        per_chunk = max(1, ROW_CHUNK_BYTES // (8 * c * scenarios.n_configurations))
         chunks = ((J, scenarios.Phi[:, J].transpose(1, 2, 0))
-                  for J in np.array_split(np.arange(c), -(-c // rows)))
+                  for J in np.array_split(np.arange(c), -(-c // per_chunk)))
     rows, cols = [], []
     for J, part in chunks:                                             # part (|J|, c, M)
         big = np.abs(part) > tol * root[:, J].T[:, None, :] * root.T[None, :, :]
