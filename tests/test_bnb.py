@@ -196,3 +196,19 @@ def test_the_cli_prints_bound_and_gap(capsys):
     text = capsys.readouterr().out
     assert f"bound      {root_bound(problem):.6g}" in text
     assert root_bound(problem) <= problem.objective()(X).min() + 1e-12
+
+
+def test_a_subtree_task_started_after_the_round_s_deadline_processes_nothing(vgt12):
+    """The time limit is one wall-clock deadline for every subtree task of a round: a task
+    that a busy worker starts late gets what is left of it, not a clock of its own."""
+    import time
+    from placement.search.methods.bnb_tree import Tree
+    o = BnbOptions()
+    tree = Tree(Problem(vgt12, 3), o.block_options, o.node_batch, o.tol)
+    items, _ = tree.root_items()
+    deadline = time.time() + 0.2
+    time.sleep(0.3)                                      # queued behind the other tasks
+    late = tree.explore(items, np.inf, 10**6, deadline)
+    assert late.nodes == 0 and len(late.items) == 1
+    on_time = tree.explore(items, np.inf, 10**6, time.time() + 60.0)
+    assert on_time.nodes > 0 and on_time.best is not None
