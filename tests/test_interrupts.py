@@ -133,23 +133,24 @@ def test_a_signal_while_the_workers_start_kills_them_and_the_run_resumes(tmp_pat
         pd.testing.assert_frame_equal(a[keep], b[keep], check_exact=True, obj=name)
 
 
-def test_sigterm_while_the_workers_compute_stops_them(tmp_path):
-    study = write_study(tmp_path, 5000)
-    proc = start(study, tmp_path / "out")
-    wait_for(lambda: list((tmp_path / "out" / ".checkpoint").glob("ga_u1_s1.npz")), proc)
+def computing(folder: Path) -> tuple[subprocess.Popen, list[psutil.Process]]:
+    """A long GA run whose workers compute (its first checkpoint is written), and them."""
+    proc = start(write_study(folder, 5000), folder / "out")
+    wait_for(lambda: list((folder / "out" / ".checkpoint").glob("ga_u1_s1.npz")), proc)
     children = workers(proc)
     assert len(children) >= 2
+    return proc, children
+
+
+def test_sigterm_while_the_workers_compute_stops_them(tmp_path):
+    proc, children = computing(tmp_path)
     os.kill(proc.pid, signal.SIGTERM)                     # the parent only, as `kill PID` does
     ended_interrupted(proc, 143)
     assert all_gone(children)
 
 
 def test_workers_leave_when_their_parent_is_killed(tmp_path):
-    study = write_study(tmp_path, 5000)
-    proc = start(study, tmp_path / "out")
-    wait_for(lambda: list((tmp_path / "out" / ".checkpoint").glob("ga_u1_s1.npz")), proc)
-    children = workers(proc)
-    assert len(children) >= 2
+    proc, children = computing(tmp_path)
     proc.kill()                                           # kill -9: no cleanup in the parent
     proc.wait()
     assert all_gone(children, timeout=10.0)
