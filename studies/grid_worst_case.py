@@ -4,7 +4,7 @@ A study (e.g. ``paper_vgt``, a 3^4 grid) promises for its best placement at each
 case over its configurations. This script judges those placements where a refined study
 (e.g. ``paper_vgt_refined``) looked: at every configuration of the refined study (sampled and
 added) and every point of its check sample, then by local maximizations of β over the
-actuator box (``placement.campaign.workspace.maximize``) from the ``--starts`` worst of them.
+actuator box (``placement.campaign.phases.workspace.maximize``) from the ``--starts`` worst of them.
 It writes one row per u: the placement, the value it was promised, the worst found and
 where, and the cost (the evaluation at every point, shared by all u, is counted in each
 row)::
@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from placement.campaign.designs import chain
-from placement.campaign.columns import read_links
-from placement.campaign.outputs import write_csv
-from placement.campaign.study import RefineOptions
-from placement.campaign.study_reader import load_study
-from placement.campaign.workspace import evaluate_points, maximize
+from placement.campaign.study.designs import chain
+from placement.campaign.tables.columns import read_links
+from placement.campaign.folder.outputs import write_csv
+from placement.campaign.study.types import RefineOptions
+from placement.campaign.study.reader import load_study
+from placement.campaign.phases.workspace import evaluate_points, maximize
 
 
 def best_placements(folder: Path) -> pd.DataFrame:

@@ -8,7 +8,10 @@ search methods, and no import cycle between the modules of any package.
 import subprocess
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,7 +27,34 @@ def lint(folder: Path) -> subprocess.CompletedProcess:
 def test_the_project_keeps_its_import_contracts():
     out = lint(ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
-    assert "0 broken" in out.stdout and "4 kept" in out.stdout
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    assert "0 broken" in out.stdout
+    assert f"{len(contracts['contracts'])} kept" in out.stdout
+
+
+@pytest.mark.parametrize("module, absent", [
+    ("placement.search", ("matplotlib", "placement.campaign", "vgtcli")),
+    ("placement", ("matplotlib", "placement.campaign", "placement.search")),
+    ("vgtcore", ("placement", "matplotlib", "vgtexamples")),
+])
+def test_a_lower_layer_imports_without_the_upper_ones(module, absent):
+    """Imported in a fresh interpreter, a layer loads nothing above it (nor matplotlib)."""
+    code = f"import sys, {module}; print(' '.join(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, env={"PYTHONPATH": str(ROOT), "PATH": ""}, check=True)
+    loaded = set(out.stdout.split())
+    assert module in loaded
+    assert not {m for m in loaded if m.split(".")[0] in absent or m in absent
+                or any(m.startswith(a + ".") for a in absent)}
+
+
+def test_the_package_names_resolve_lazily_to_their_definitions():
+    import placement
+    from placement.campaign import run_study
+    from placement.search import Problem
+    assert placement.run_study is run_study and placement.Problem is Problem
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        placement.nope  # noqa: B018
 
 
 def test_a_cycle_or_an_upward_import_breaks_the_contracts(tmp_path):

@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 
 from vgtcore import load_model
-from vgtcore.examples import tower3d, vgt4_configurations, warren
+from vgtexamples.models import tower3d, vgt4_configurations, warren
 from vgtcli import main
-from placement.campaign.outputs import Checkpoint
+from placement.campaign.folder.outputs import Checkpoint
 from placement.campaign.runner import run_campaign
 from placement.errors import PlacementError
 from placement.search import Problem, build_scenarios, search

@@ -22,7 +22,7 @@ from vgtcore.bounded import (
     box_qp,
     kkt_residual,
 )
-from vgtcore.examples import warren
+from vgtexamples.models import warren
 
 RTOL_VALUE = 1e-10          # the optimal value, relative
 RTOL_KKT = 1e-10            # the KKT residual, relative

@@ -13,7 +13,7 @@ from scipy.optimize import linprog
 from scipy.sparse.csgraph import connected_components
 
 from vgtcore import Statics, load_model, model_from_dict, model_to_dict
-from vgtcore.examples import tower3d, vgt4_configurations, warren
+from vgtexamples.models import tower3d, vgt4_configurations, warren
 from placement.search import Problem, build_scenarios, search
 from placement.search.bounds import (LagrangianBound, base_beta, block_options,
                                      coupling_blocks, lagrange_weights, relative_gap,

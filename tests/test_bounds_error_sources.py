@@ -8,12 +8,12 @@ import itertools
 import numpy as np
 import pytest
 
-from vgtcore.examples import warren
+from vgtexamples.models import warren
 
 from placement.search import Problem, build_scenarios, search
 from placement.search.bounds import PoolBound, root_bound, separable
 
-from vgtcore.examples import error_load_sets, with_errors
+from vgtexamples.models import error_load_sets, with_errors
 
 
 def _random_scenarios():

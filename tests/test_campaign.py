@@ -1,5 +1,5 @@
 """The campaign runner: resume after SIGKILL, determinism over n_jobs, overwrite rules, and the
-bundled Fig. 4 study against an independent exhaustive loop over vgtcore.correction.correct."""
+bundled Fig. 4 study against an independent exhaustive loop over vgtcore.correction.direct.correct."""
 
 import itertools
 import json
@@ -16,9 +16,9 @@ import pytest
 
 from placement.campaign.runner import run_campaign
 from vgtcli import main
-from placement.campaign.outputs import Checkpoint, prepare_output
+from placement.campaign.folder.outputs import Checkpoint, prepare_output
 from vgtcore import Statics, load_model
-from vgtcore.correction import correct
+from vgtcore.correction.direct import correct
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "studies" / "models"

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vgtcore import Statics, load_model
-from vgtcore.correction import correct
+from vgtcore.correction.direct import correct
 from vgtcli import main
 
 MODELS = Path(__file__).resolve().parents[1] / "studies" / "models"

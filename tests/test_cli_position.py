@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from vgtcli import main
-from vgtcore.examples import fourbar
+from vgtexamples.models import fourbar
 from vgtcore import load_model, model_to_dict
 from vgtcore.kinematics import solve_kinematics
 from vgtcore.position import solve_inverse

@@ -5,9 +5,9 @@ import pytest
 import scipy.optimize as opt
 
 from vgtcore import ModelError, Statics, model_from_dict, model_to_dict
-from vgtcore.components import build_components, local_rod_vectors
-from vgtcore.correction import correct, corrected_displacements, influence_matrix
-from vgtcore.examples import tower3d, warren
+from vgtcore.correction.components import build_components, local_rod_vectors
+from vgtcore.correction.direct import correct, corrected_displacements, influence_matrix
+from vgtexamples.models import tower3d, warren
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from placement.campaign.designs import (ActuatorBox, box_settings, chain, snake,
+from placement.campaign.study.designs import (ActuatorBox, box_settings, chain, snake,
                                         trajectory_points, unit_design)
-from placement.campaign.study_reader import load_study
+from placement.campaign.study.reader import load_study
 from placement.errors import StudyError
 
 MODELS = Path(__file__).resolve().parents[1] / "studies" / "models"

@@ -14,8 +14,8 @@ import pandas as pd
 import pytest
 
 from vgtcore import Statics, correct, load_model, model_to_dict
-from vgtcore.examples import warren
-from vgtcore.random_errors import expected_correction, monte_carlo
+from vgtexamples.models import warren
+from vgtcore.correction.random_errors import expected_correction, monte_carlo
 from vgtcli import main
 
 from placement.campaign import load_study, run_campaign

@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 from plotly.offline import get_plotlyjs
 
-from placement.campaign.html_report import truss_plot
-from placement.campaign.results_folder import Tables, best_per_u
+from placement.campaign.report.html import truss_plot
+from placement.campaign.report.results_folder import Tables, best_per_u
 
 
 class _Page(HTMLParser):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from vgtcore import Influence, ModelError, NothingToCorrect, Statics, model_from_dict, model_to_dict
-from vgtcore.correction import correct
-from vgtcore.examples import tower3d, warren
+from vgtcore.correction.direct import correct
+from vgtexamples.models import tower3d, warren
 
 
 @pytest.fixture(scope="module", params=["warren", "tower"])

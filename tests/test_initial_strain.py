@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vgtcore import ModelError, Statics, model_from_dict, model_to_dict
-from vgtcore.examples import tower3d
+from vgtexamples.models import tower3d
 
 E, A, ALPHA = 2.1e11, 1e-4, 1.2e-5
 

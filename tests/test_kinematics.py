@@ -1,5 +1,5 @@
 """Mobility, velocities and accelerations (eqs 31-37) against finite differences of the direct
-position solution, in 2D and 3D, on the small mechanisms of vgtcore.examples."""
+position solution, in 2D and 3D, on the small mechanisms of vgtexamples.models."""
 
 import numpy as np
 import pytest
@@ -7,7 +7,7 @@ import pytest
 from vgtcore import KinematicsError, load_model, model_from_dict, model_to_dict
 from vgtcore.kinematics import accelerations, mobility, solve_kinematics, velocities
 from vgtcore.position import solve_direct
-from vgtcore.examples import fourbar, platform
+from vgtexamples.models import fourbar, platform
 
 MODELS = __file__.rsplit("/tests/", 1)[0] + "/studies/models"
 

@@ -10,18 +10,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vgtcore.examples import tower3d, warren
+from vgtexamples.models import tower3d, warren
 
 from placement.search import lazy, scenarios
 from placement.campaign.runner import run_campaign
 from vgtcli import main
-from placement.search.objective import Objective
+from placement.search.objective.batched import Objective
 from placement.errors import PlacementError
 from placement.search.scenarios import (ScenarioStorageWarning, build_scenarios,
                                  dense_bytes)
 from placement.search import Problem, search
 from placement.errors import StudyError
-from placement.campaign.study_reader import load_study
+from placement.campaign.study.reader import load_study
 from vgtcore import load_model
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,10 +17,10 @@ from scipy.optimize import lsq_linear, minimize
 
 from vgtcli import main
 from vgtcore import ModelError, Statics, load_model, model_from_dict, model_to_dict
-from vgtcore.components import build_components, local_rod_vectors
-from vgtcore.correction import correct, influence_matrix
-from vgtcore.examples import warren
-from vgtcore.limits import Limits
+from vgtcore.correction.components import build_components, local_rod_vectors
+from vgtcore.correction.direct import correct, influence_matrix
+from vgtexamples.models import warren
+from vgtcore.correction.limits import Limits
 
 RTOL = 1e-10
 

@@ -1,7 +1,7 @@
 """Placement with force and stroke limits, the residual measure and requirements.
 
 The batched objective with limits is checked against the direct formulas with limits
-(``vgtcore.correction.correct``, scenario by scenario); its worst-case shortcut against its
+(``vgtcore.correction.direct.correct``, scenario by scenario); its worst-case shortcut against its
 own exact per-scenario values; exhaustive search against a brute-force loop over the direct
 formulas and, where a limit binds everywhere, against the closed form of that regime; bnb
 against exhaustive; the requirement against an enumeration.
@@ -15,9 +15,9 @@ import pytest
 
 from vgtcli import main
 from vgtcore import Statics, load_model, model_from_dict, model_to_dict
-from vgtcore.correction import correct
-from vgtcore.examples import warren
-from vgtcore.limits import Limits
+from vgtcore.correction.direct import correct
+from vgtexamples.models import warren
+from vgtcore.correction.limits import Limits
 from placement.search import Problem, build_scenarios, search
 from placement.search.requirement import smallest_u
 

@@ -5,12 +5,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from vgtcore.examples import warren
+from vgtexamples.models import warren
 
 from vgtcore import Influence, QuadraticForm, Statics, load_model, model_from_dict
-from vgtcore.correction import correct
+from vgtcore.correction.direct import correct
 from vgtcore.errors import ModelError, SingularStructureError
-from placement.search.objective import Objective, semidefinite_reduction
+from placement.search.objective.batched import Objective, semidefinite_reduction
 from placement.errors import PlacementError
 from placement.search.scenarios import ScenarioSet, build_scenarios
 
@@ -231,7 +231,7 @@ def test_bad_scenario_requests():
 
 
 def test_load_combinations_are_the_weighted_sums_of_their_cases():
-    from vgtcore.examples import warren
+    from vgtexamples.models import warren
 
     from placement.search.scenarios import build_scenarios
 
@@ -246,7 +246,7 @@ def test_load_combinations_are_the_weighted_sums_of_their_cases():
 
 
 def test_a_dense_scenario_set_too_large_for_memory_is_refused_before_any_work(monkeypatch):
-    from vgtcore.examples import warren
+    from vgtexamples.models import warren
 
     from placement.search import scenarios
     from placement.errors import PlacementError
@@ -267,7 +267,7 @@ def test_a_dense_scenario_set_too_large_for_memory_is_refused_before_any_work(mo
 def test_drop_one_equals_evaluating_each_smaller_set():
     """The Schur-complement shortcut against the batched evaluation of every S without one
     link; dependent links (a singular Φ_SS) fall back to that evaluation."""
-    from vgtcore.examples import tower3d, warren
+    from vgtexamples.models import tower3d, warren
 
     from placement.search.methods.local import without_each
     from placement.search.scenarios import build_scenarios

@@ -12,17 +12,17 @@ import numpy as np
 import pytest
 
 from vgtcore import Statics, correct
-from vgtcore.examples import tower3d, warren
+from vgtexamples.models import tower3d, warren
 
 from placement.errors import PlacementError
 from placement.search import Problem, build_scenarios, search
 
-objective_module = importlib.import_module("placement.search.objective")
+objective_module = importlib.import_module("placement.search.objective.batched")
 
 
 def enumeration(model, sc, X, aggregate, objective):
     """(values (P,), per lost link (P, u)): every link dropped in turn and the rest corrected
-    by vgtcore.correction.correct on a fresh Statics (no shared factorization)."""
+    by vgtcore.correction.direct.correct on a fresh Statics (no shared factorization)."""
     statics = Statics(model)
     per = np.empty(X.shape)
     for p, S in enumerate(X):

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from placement.campaign import load_study
-from placement.campaign.outputs import prepare_output
+from placement.campaign.folder.outputs import prepare_output
 
 
 def test_seed_is_an_integer_or_empty(mast_run):

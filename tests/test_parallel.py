@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from vgtcore.examples import warren
+from vgtexamples.models import warren
 
 from placement import parallel
 from placement.errors import PlacementError
@@ -78,7 +78,7 @@ def test_effective_jobs_and_backend_errors():
 def test_vgt_precompute_is_bit_identical_for_one_and_two_jobs():
     """93×92×93 products: with multi-threaded BLAS in one run and single-threaded workers in the
     other, 4 % of Φ differed in the last bits before BLAS was pinned to one thread."""
-    from vgtcore.examples import vgt4_configurations
+    from vgtexamples.models import vgt4_configurations
 
     full, configs = vgt4_configurations()
     one = build_scenarios(full, configs, n_jobs=1)

@@ -10,7 +10,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.optimize import minimize
 
-from vgtcore.examples import FOURBAR, STEEL, circle_intersection, fourbar, platform, side_of
+from vgtexamples.models import FOURBAR, STEEL, circle_intersection, fourbar, platform, side_of
 from vgtcore import (ConvergenceError, ModelError, SingularStructureError, load_model,
                      model_from_dict, model_to_dict)
 from vgtcore.geometry import expanded_rod_vectors

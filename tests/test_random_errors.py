@@ -9,9 +9,9 @@ import pytest
 from scipy.optimize import minimize
 
 from vgtcore import Statics, correct, model_from_dict, model_to_dict
-from vgtcore.examples import error_load_sets, tower3d, warren, with_errors
+from vgtexamples.models import error_load_sets, tower3d, warren, with_errors
 from vgtcore.initial_strain import equivalent_forces
-from vgtcore.random_errors import expected_correction, monte_carlo, random_statics
+from vgtcore.correction.random_errors import expected_correction, monte_carlo, random_statics
 
 from placement.search import Problem, build_scenarios
 

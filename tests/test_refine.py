@@ -17,14 +17,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import placement.campaign.refine as refine_module
+import placement.campaign.phases.refine as refine_module
 from placement.campaign.runner import run_campaign
-from placement.campaign.study_reader import load_study
-from placement.campaign.workspace import maximize
+from placement.campaign.study.reader import load_study
+from placement.campaign.phases.workspace import maximize
 from vgtcli import main
 from vgtcore import Influence, Statics
 from vgtcore.errors import ConvergenceError, SingularStructureError
-from vgtcore.examples import tilting_mast
+from vgtexamples.models import tilting_mast
 from vgtcore.model import load_model, model_to_dict
 from vgtcore.position import solve_direct
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from placement.campaign import report
+from placement.campaign.report import plots as report
 from placement.campaign.runner import run_campaign
 from vgtcli import main
 

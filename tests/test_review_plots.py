@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from matplotlib.image import AxesImage
 
-from placement.campaign import report
-from placement.campaign.results_folder import Tables, best_per_u, scenario_grid, search_path
+from placement.campaign.report import plots as report
+from placement.campaign.report.results_folder import Tables, best_per_u, scenario_grid, search_path
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,7 @@ def test_best_per_u_is_the_smallest_search_result(tables):
 
 
 def test_points_objective_says_what_beta_is(tmp_path):
-    from placement.campaign.columns import beta_label
+    from placement.campaign.tables.columns import beta_label
     assert beta_label("points") == "β (ratio of squared displacements)"
     assert beta_label("energy") == "β (energy ratio)"
 
@@ -98,7 +98,7 @@ def test_3d_truss_plot_has_the_four_views(mast_run):
     t = Tables(folder)
     paths = report.draw_report(folder)
     assert [p.name for p in paths] == list(report.PLOTS) + ["report.html"]
-    from placement.campaign.truss_views import structure_figure
+    from placement.campaign.report.truss_views import structure_figure
     fig = structure_figure(t.shape, t.featured_caption())
     titles = [ax.get_title() for ax in fig.axes]
     assert titles == ["front (x–z)", "side (y–z)", "top (x–y)", "isometric (from +x, −y, +z)"]

@@ -14,8 +14,8 @@ import pytest
 from vgtcli import main
 from vgtcore import (ModelError, NothingToCorrect, Statics, load_model, model_from_dict,
                      model_to_dict)
-from vgtcore.correction import correct
-from vgtcore.initial_residual import load_set_vector
+from vgtcore.correction.direct import correct
+from vgtcore.correction.initial_residual import load_set_vector
 import placement.campaign.runner as runner
 from placement.campaign import study_from_dict
 from placement.errors import LimitError

@@ -13,8 +13,8 @@ import jsonschema
 import pytest
 
 from placement.campaign import study_from_dict, study_schema
-from placement.campaign.study_reader import CAMPAIGN_KEYS, TOP_KEYS
-from placement.campaign.study_schema import generated_schema
+from placement.campaign.study.reader import CAMPAIGN_KEYS, TOP_KEYS
+from placement.campaign.study.schema import generated_schema
 from placement.errors import StudyError
 from placement.search.options import describe
 from placement.search.registry import METHODS

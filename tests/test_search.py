@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from vgtcore.examples import vgt4_configurations, warren
+from vgtexamples.models import vgt4_configurations, warren
 
 from vgtcore import load_model
 from placement.search.bounds import PoolBound

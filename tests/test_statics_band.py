@@ -11,7 +11,7 @@ import pytest
 
 from vgtcore import SingularStructureError, Statics
 from vgtcore import statics as statics_module
-from vgtcore.examples import mast_arrays, mast_model, mast_supports_and_loads
+from vgtexamples.models import mast_arrays, mast_model, mast_supports_and_loads
 from vgtcore.geometry import expanded_rod_vectors
 from vgtcore.model import model_from_arrays
 from vgtcore.statics import BLOCKED_RHS, ORDER_LIMIT

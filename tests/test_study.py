@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from placement.campaign import outputs
+from placement.campaign.folder import outputs
 from placement.errors import StudyError
-from placement.campaign.study_reader import load_study
+from placement.campaign.study.reader import load_study
 from vgtcore import VGTError, load_model
 
 MODELS = Path(__file__).resolve().parents[1] / "studies" / "models"

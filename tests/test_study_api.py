@@ -113,8 +113,8 @@ def test_resume_hashes_the_serialized_study(tmp_path):
     run_campaign(study, output=out, quiet=True, plots=False)
     # a changed in-memory study is refused on resume, like a changed study file
     (out / ".checkpoint").mkdir()
-    from placement.campaign.outputs import Checkpoint
-    from placement.campaign.study_builder import input_digests
+    from placement.campaign.folder.outputs import Checkpoint
+    from placement.campaign.study.builder import input_digests
     digests = input_digests(study)
     Checkpoint(out).save_json("study", {"study": next(iter(digests)), "hashes": digests})
     changed = with_keys(study, links=[1, 3])

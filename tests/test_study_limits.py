@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 
 from placement.campaign import draw_report, run_campaign, study_from_dict
-from placement.campaign.report import u_figure
-from placement.campaign.results_folder import Tables
-from placement.campaign.truss_views import structure_figure
+from placement.campaign.report.plots import u_figure
+from placement.campaign.report.results_folder import Tables
+from placement.campaign.report.truss_views import structure_figure
 from placement.errors import StudyError
 
 ROOT = Path(__file__).resolve().parents[1]

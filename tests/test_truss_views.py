@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.text import Annotation, Text
 
-from placement.campaign import truss_views as tv
+from placement.campaign.report import truss_views as tv
 from placement.errors import ReportError
 from vgtcli import main
 from vgtcore import Statics, load_model

@@ -18,7 +18,7 @@ import pytest
 from placement.campaign.runner import run_campaign
 from vgtcli import main
 from vgtcore.errors import ConvergenceError
-from vgtcore.examples import tilting_mast
+from vgtexamples.models import tilting_mast
 from vgtcore.position import (DirectProblem, solve_direct, solve_direct_sequence,
                               solve_inverse_sequence)
 from vgtcore.model import load_model
@@ -148,7 +148,7 @@ def test_skip_drops_them_and_lists_them(tmp_path):
 
 
 def test_a_sobol_design_skips_exactly_what_the_closed_form_cannot_reach(tmp_path):
-    from placement.campaign.designs import unit_design
+    from placement.campaign.study.designs import unit_design
     study = mast_study(tmp_path)
     study.write_text(STUDY.replace('grid = { a1 = { steps = 3 }, a2 = { steps = 3 } }',
                                    'sampling = "sobol"\nn = 32\nseed = 4\nunreachable = "skip"'),

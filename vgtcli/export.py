@@ -41,7 +41,7 @@ def register(sub) -> None:
 
 def _placed(model, spec: str):
     """The model at the geometry of ``FILE[:NAME]``."""
-    from placement.campaign.coordinates import read_configurations
+    from placement.campaign.study.coordinates import read_configurations
     path, _, name = spec.rpartition(":") if not Path(spec).is_file() else (spec, "", "")
     found = dict(read_configurations(path, model, "--configuration"))
     if name:

@@ -10,11 +10,11 @@ import math
 
 import numpy as np
 
-from vgtcore.correction import OBJECTIVES, correct
+from vgtcore.correction.direct import OBJECTIVES, correct
 from vgtcore.kinematics import mobility
-from vgtcore.limits import Limits
+from vgtcore.correction.limits import Limits
 from vgtcore.model import DIRECTIONS, load_model, parse_combination
-from vgtcore.random_errors import expected_correction, monte_carlo, random_statics
+from vgtcore.correction.random_errors import expected_correction, monte_carlo, random_statics
 from vgtcore.statics import Statics
 
 from vgtcli.console import add_limit_arguments, add_output_flags, emit_json, link_list

@@ -9,7 +9,7 @@ The results are printed whatever ``--quiet`` says (it hides the progress bars on
 
 from __future__ import annotations
 
-from placement.campaign.truss_views import VIEWS
+from placement.campaign.report.truss_views import VIEWS
 from vgtcore.export import EXPORT_FORMATS
 
 from placement.parallel import BACKENDS

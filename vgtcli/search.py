@@ -19,14 +19,14 @@ import tomllib
 
 from tqdm import tqdm
 
-from vgtcore.correction import OBJECTIVES
-from vgtcore.limits import Limits
+from vgtcore.correction.direct import OBJECTIVES
+from vgtcore.correction.limits import Limits
 from vgtcore.model import load_model, parse_combination
 
 from placement.parallel import BACKENDS
 from placement.search import AGGREGATES, METHODS, Problem, build_scenarios, method_options, search
-from placement.search.failures import ROBUSTNESS
-from placement.search.measures import MEASURES, unit
+from placement.search.objective.failures import ROBUSTNESS
+from placement.search.objective.measures import MEASURES, unit
 from placement.search.requirement import meets, smallest_u
 from placement.search.resources import RESOURCE_KEYS, ResourceLimits
 
@@ -99,7 +99,7 @@ def _configurations(model, files):
     """``{name: coords}`` of the coordinate files, or None (the model's geometry)."""
     if not files:
         return None
-    from placement.campaign.coordinates import read_configurations   # (loads the campaign)
+    from placement.campaign.study.coordinates import read_configurations   # (loads the campaign)
     out = {}
     for path in files:
         for name, coords in read_configurations(path, model, "--configurations"):

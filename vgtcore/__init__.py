@@ -2,14 +2,14 @@
 
 Model files, geometry, linear statics (eq 1), the active-link correction (eqs 2-30),
 kinematics (eqs 31-37) and the position problems (eqs 38-79). No knowledge of placement.
-The example models that the tests and benchmarks share are built by :mod:`vgtcore.examples`
-(imported on its own: ``from vgtcore.examples import warren``).
+The example models that the tests and benchmarks share are built by :mod:`vgtexamples.models`
+(imported on its own: ``from vgtexamples.models import warren``).
 """
 
-from .correction import CorrectionResult, correct
+from .correction.direct import CorrectionResult, correct
 from .errors import (ConvergenceError, KinematicsError, ModelError, NothingToCorrect,
                      SingularStructureError, VGTError)
-from .influence import Influence, QuadraticForm
+from .correction.influence import Influence, QuadraticForm
 from .kinematics import mobility, solve_kinematics
 from .model import (LoadCase, Model, ModelBuilder, PrecisionPoint, load_model,
                     model_from_arrays, model_from_dict, model_schema, model_to_dict,

@@ -25,7 +25,7 @@ from pathlib import Path
 import meshio
 import numpy as np
 
-from .correction import correct
+from .correction.direct import correct
 from .errors import ModelError
 from .model import DIRECTIONS, ROD_KINDS
 from .statics import Statics

@@ -1,25 +1,25 @@
 """The placement campaign: a study file in, CSV tables, a summary and plots out.
 
-:func:`run_campaign` runs the phases of a study (:mod:`placement.campaign.study`) in order,
-each checkpointed in ``<out>/.checkpoint/`` (:mod:`placement.campaign.outputs`) so that
+:func:`run_campaign` runs the phases of a study (:mod:`placement.campaign.study.types`) in order,
+each checkpointed in ``<out>/.checkpoint/`` (:mod:`placement.campaign.folder.outputs`) so that
 ``--resume`` after any interruption ends with the same results, value for value, as an
 uninterrupted run:
 
-1. **configurations** (:mod:`placement.campaign.configurations`);
-2. **precompute** — the scenario set (:mod:`placement.campaign.precompute`);
-3. **search** — every method for every u (:mod:`placement.campaign.searches`);
+1. **configurations** (:mod:`placement.campaign.phases.configurations`);
+2. **precompute** — the scenario set (:mod:`placement.campaign.phases.precompute`);
+3. **search** — every method for every u (:mod:`placement.campaign.phases.searches`);
 4. **refinement**, when the study asks for it — configurations between the samples that make
-   the best placements worse, added, and the search run again (:mod:`placement.campaign.refine`);
-5. **outputs** — tables and ``summary.json`` (:mod:`placement.campaign.tables`) and the
-   plots (:mod:`placement.campaign.report`); then the checkpoint is removed.
+   the best placements worse, added, and the search run again (:mod:`placement.campaign.phases.refine`);
+5. **outputs** — tables and ``summary.json`` (:mod:`placement.campaign.tables.write`) and the
+   plots (:mod:`placement.campaign.report.plots`); then the checkpoint is removed.
 
-A study built in code (in memory, :mod:`placement.campaign.study_builder`) is hashed from its
+A study built in code (in memory, :mod:`placement.campaign.study.builder`) is hashed from its
 serialized form, and that form is written into ``<out>/inputs/`` so that ``vgt place
 <out>/inputs/<name>.toml`` runs it again.
 
 A run that fails before its first checkpoint (the configurations) leaves the output folder as
-it found it (:func:`placement.campaign.outputs.output_folder`), and two runs never share
-a folder (its lock, :mod:`placement.campaign.folder_lock`).
+it found it (:func:`placement.campaign.folder.outputs.output_folder`), and two runs never share
+a folder (its lock, :mod:`placement.campaign.folder.lock`).
 """
 
 from __future__ import annotations
@@ -32,17 +32,17 @@ from pathlib import Path
 from tqdm import tqdm
 
 from placement import parallel
-from placement.campaign.configurations import solve_configurations
-from placement.campaign.exports import export_best
-from placement.campaign.outputs import INPUTS_DIR, copy_inputs, output_folder
-from placement.campaign.precompute import precompute
-from placement.campaign.report import draw_report
-from placement.campaign.searches import run_searches
-from placement.campaign.study import Study
-from placement.campaign.refine import refine as run_refinement
-from placement.campaign.study_builder import input_digests, write_study
-from placement.campaign.study_reader import load_study, with_refinement
-from placement.campaign.tables import write_outputs
+from placement.campaign.phases.configurations import solve_configurations
+from placement.campaign.report.exports import export_best
+from placement.campaign.folder.outputs import INPUTS_DIR, copy_inputs, output_folder
+from placement.campaign.phases.precompute import precompute
+from placement.campaign.report.plots import draw_report
+from placement.campaign.phases.searches import run_searches
+from placement.campaign.study.types import Study
+from placement.campaign.phases.refine import refine as run_refinement
+from placement.campaign.study.builder import input_digests, write_study
+from placement.campaign.study.reader import load_study, with_refinement
+from placement.campaign.tables.write import write_outputs
 from placement.search import ScenarioSet, SearchResult
 
 
@@ -91,13 +91,13 @@ class CampaignResult:
 def run_campaign(study, output=None, resume: bool = False, force: bool = False,
                  quiet: bool = False, n_jobs=None, backend=None, scheduler=None,
                  plots: bool = True, export=None, refine: bool = False) -> CampaignResult:
-    """Run a study (a path or a :class:`~placement.campaign.study.Study`) end to end.
+    """Run a study (a path or a :class:`~placement.campaign.study.types.Study`) end to end.
 
     ``output`` overrides the output folder; ``resume`` continues from the checkpoint;
     ``force`` overwrites an existing folder; ``quiet`` hides the progress bars (stderr);
     ``n_jobs`` / ``backend`` / ``scheduler`` override the study's parallel settings;
     ``plots=False`` skips the PNG plots; ``export`` (forms, e.g. ``("vtk",)``) overrides the
-    study's ``export`` key (:mod:`placement.campaign.exports`); ``refine`` turns refinement on
+    study's ``export`` key (:mod:`placement.campaign.report.exports`); ``refine`` turns refinement on
     (the study's ``refine`` table, or its defaults).
     """
     started = time.perf_counter()

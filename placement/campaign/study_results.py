@@ -1,7 +1,7 @@
 """A campaign's results in Python: :func:`run_study` and :class:`StudyResult`.
 
 :func:`run_study` runs a study — a file, or one built in code with an in-memory model
-(:func:`~placement.campaign.study_builder.build_study`) — through the same campaign as
+(:func:`~placement.campaign.study.builder.build_study`) — through the same campaign as
 ``vgt place`` and hands back its tables as pandas DataFrames, read from the CSV files it wrote
 (so the DataFrames are the files, value for value). Without an ``output`` folder the campaign
 runs in a temporary folder that is removed afterwards, and draws no plots.
@@ -76,7 +76,7 @@ class StudyResult:
 def run_study(study, output=None, *, quiet: bool = True, force: bool = False,
               resume: bool = False, n_jobs=None, backend=None, plots=None,
               export=None) -> StudyResult:
-    """Run ``study`` (a :class:`~placement.campaign.study.Study`, in memory or not, or the
+    """Run ``study`` (a :class:`~placement.campaign.study.types.Study`, in memory or not, or the
     path of a study file) and return its :class:`StudyResult`.
 
     ``output``: the folder to write (as ``vgt place --output``); None: a temporary folder,

@@ -3,7 +3,7 @@ each in one DataFrame (:func:`sweep`), and its plot (:func:`plot_sweep`).
 
 ``make`` is any function of the parameters that returns a study — typically one that builds
 a model in code (:class:`vgtcore.model.ModelBuilder`) with, say, a rod area taken from its
-arguments, and a study on it (:func:`~placement.campaign.study_builder.build_study`) with a
+arguments, and a study on it (:func:`~placement.campaign.study.builder.build_study`) with a
 range of u (``links = [1, 4]``). Every point is run by :func:`~placement.campaign.study_results.run_study`.
 """
 
@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 from matplotlib.figure import Figure
 
-from placement.campaign.study import Study
+from placement.campaign.study.types import Study
 from placement.campaign.study_results import run_study
 from placement.errors import StudyError
 

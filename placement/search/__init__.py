@@ -6,7 +6,7 @@ by name in :data:`METHODS`, and the driver protocol they share (:mod:`placement.
 """
 
 from placement.search.driver import Callback, SearchMethod, WorstScenario, run
-from placement.search.objective import AGGREGATES, Objective
+from placement.search.objective.batched import AGGREGATES, Objective
 from placement.search.problem import Problem
 from placement.search.registry import METHODS, RANDOM_METHODS, method_options, search
 from placement.search.result import SearchResult

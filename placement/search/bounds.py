@@ -51,10 +51,10 @@ from scipy import sparse
 from scipy.optimize import linprog
 from scipy.sparse.csgraph import connected_components
 
-from placement.search.objective import (Objective, noise_floor, pivot_threshold,
+from placement.search.objective.batched import (Objective, noise_floor, pivot_threshold,
                                        semidefinite_reduction)
 from placement.search.lazy import block_positions
-from placement.search.measures import measured
+from placement.search.objective.measures import measured
 from placement.search.problem import Problem
 from placement.search.scenarios import ScenarioSet
 
@@ -82,7 +82,7 @@ def coupling_blocks(scenarios: ScenarioSet, tol: float = COUPLING_TOL) -> list[n
 
     Rods i and j are coupled when ``|Φ_{m,ij}| > tol · √(Φ_{m,ii} Φ_{m,jj})`` in some
     configuration m; a rod whose Φ_jj is at or below the objective's noise floor
-    (:func:`~placement.search.objective.noise_floor`) corrects nothing there and couples to
+    (:func:`~placement.search.objective.batched.noise_floor`) corrects nothing there and couples to
     nothing. Blocks are the connected components (positions ascending), ordered by their
     first position. A lazy Φ is read once, block of rows by block of rows.
     """

@@ -214,7 +214,7 @@ def run(method_class: type[SearchMethod], problem: Problem, options=None, seed=N
     ``options``: an instance of ``method_class.Options`` (default: the defaults);
     ``checkpoint``: an object with ``recall_npz(name)`` (the saved arrays, or None when there
     are none or they are damaged) and ``save_npz(name, **arrays)``
-    (:class:`placement.campaign.outputs.Checkpoint`), the state of start k kept as
+    (:class:`placement.campaign.folder.outputs.Checkpoint`), the state of start k kept as
     ``<name>_s<k>``; ``every``: steps between two saves (the last state
     is always saved); ``progress``: a factory ``progress(total, desc)`` of a tqdm-like bar
     (a context manager with ``update(n)``), advanced once per step (with one worker) or

@@ -4,7 +4,7 @@ A dense scenario set stores Φ (M, c, c): M·c² doubles, 18 GB for 1,500 candid
 1,000 configurations. A placement search only ever reads the u×u blocks Φ_SS of the
 placements it tries, and a GA or a swap search keeps coming back to the same few hundred
 rods. :class:`LazyPhi` stores instead, per configuration, what a column needs
-(:class:`vgtcore.influence.CandidateColumns`: the factorized K for the energy objective,
+(:class:`vgtcore.correction.influence.CandidateColumns`: the factorized K for the energy objective,
 eqs 22-27; W for the precision points, eqs 28-30; the component blocks, eqs 2-17) and the
 diagonal Φ_jj, and computes ``Φ[:, J]`` of every configuration for a block of
 :data:`BLOCK` consecutive candidates when a placement first needs one of them. Blocks are
@@ -26,7 +26,7 @@ import os
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from vgtcore.influence import CandidateColumns
+from vgtcore.correction.influence import CandidateColumns
 from vgtcore.statics import BLOCKED_RHS, Statics
 
 #: candidates per cached column block: as many right-hand sides as the band solves of

@@ -5,7 +5,7 @@ A :class:`Problem` asks for u active links among the c candidate rods of a
 ``max_s β_s(S)`` (or the mean) over the scenarios s = (configuration, load set) — the "most
 unfavorable situation" of section 3 of the paper (eq 27 per scenario), optionally with at most
 k links per component, and optionally robust to the failure of any one link
-(``robust = "one-failure"``, :mod:`placement.search.failures`). It also knows which
+(``robust = "one-failure"``, :mod:`placement.search.objective.failures`). It also knows which
 placements are feasible, draws random ones and
 repairs rows that repeat a rod or break a quota: what every search method shares.
 """
@@ -19,9 +19,9 @@ from typing import Mapping
 import numpy as np
 
 from placement.errors import PlacementError
-from placement.search.failures import ROBUSTNESS
-from placement.search.measures import check_measure
-from placement.search.objective import AGGREGATES, Objective, check_combination
+from placement.search.objective.failures import ROBUSTNESS
+from placement.search.objective.measures import check_measure
+from placement.search.objective.batched import AGGREGATES, Objective, check_combination
 from placement.search.scenarios import ScenarioSet
 
 
@@ -36,7 +36,7 @@ class Problem:
     the worst over the loss of any one of its links (every method optimizes what
     :meth:`objective` returns, so every method honours it).
     are never limited. ``measure``: what is aggregated, ``"ratio"`` (β) or ``"residual"``
-    (:mod:`placement.search.measures`). Force and stroke limits come with the scenario set
+    (:mod:`placement.search.objective.measures`). Force and stroke limits come with the scenario set
     (``scenarios.bounds``).
     """
 

@@ -2,7 +2,7 @@
 
 A requirement is an absolute bound on the residual of every scenario — "the tip stays within
 0.1 mm in every configuration and load set" — in the unit of the residual measure
-(:mod:`placement.search.measures`: J for the energy and component objectives, m for the
+(:mod:`placement.search.objective.measures`: J for the energy and component objectives, m for the
 precision points). A placement meets it when its residual is at most the requirement in
 *every* scenario (whatever the aggregate the search minimized). Over a range of u the answer
 is the smallest u whose best placement meets it; when none does, one line says by how much

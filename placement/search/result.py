@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from placement.search.bounds import relative_gap, root_bound
-from placement.search.objective import Objective
+from placement.search.objective.batched import Objective
 from placement.search.problem import Problem
 
 HISTORY_COLUMNS = ("iteration", "best", "mean", "evaluations")

@@ -4,21 +4,21 @@ A placement problem is posed over scenarios s = (m, l): configuration m is the f
 one position (same topology, other node coordinates), load set l a force vector. In each
 configuration the stiffness matrix is factorized once (eq 1) and the chosen objective —
 whole-structure energy (eqs 22-27), precision points (eqs 28-30) or component-wise energy
-(eqs 2-27) — is reduced to its fast form (:class:`vgtcore.influence.QuadraticForm`)
+(eqs 2-27) — is reduced to its fast form (:class:`vgtcore.correction.influence.QuadraticForm`)
 
     β_{m,l}(S) = 1 − g_{m,l,S}ᵀ Φ_{m,SS}⁺ g_{m,l,S} / 2V_{m,l}
 
 over the candidate rods. :class:`ScenarioSet` stacks them: ``Phi`` (M, c, c), ``g`` (M, C, c),
-``twoV`` (M, L), and with force or stroke limits (:mod:`vgtcore.limits`) the bound of every
+``twoV`` (M, L), and with force or stroke limits (:mod:`vgtcore.correction.limits`) the bound of every
 candidate's force in every configuration, ``bounds`` (M, c): ``min(max_force, k_m ·
 max_stroke)`` with the candidate's stiffness k_m = E A / l at configuration m. It is all that
 the placement methods consume: plain arrays and labels, picklable and cheap to ship to
 parallel workers.
 
 Load columns: a load set is a block of columns of ``g``. A fixed load set is one column. A
-load set with random rod errors (:mod:`vgtcore.load_columns`) is its mean column followed by
+load set with random rod errors (:mod:`vgtcore.correction.load_columns`) is its mean column followed by
 its error columns, compressed exactly to at most as many as the objective's measure can see
-(:func:`column_layout`, :func:`vgtcore.random_errors.principal_columns`); its β is the pooled
+(:func:`column_layout`, :func:`vgtcore.correction.random_errors.principal_columns`); its β is the pooled
 ratio ``1 − Σ_j q_j / 2V`` over the block, with 2V the expected measure E[2V]
 (:meth:`ScenarioSet.pool`), which is ``E[v] / E[V]`` with each realization corrected
 optimally.
@@ -46,15 +46,15 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from vgtcore.bounded import box_qp
-from vgtcore.correction import OBJECTIVES
+from vgtcore.correction.direct import OBJECTIVES
 from vgtcore.errors import ModelError, VGTError
-from vgtcore.influence import Influence, QuadraticForm
+from vgtcore.correction.influence import Influence, QuadraticForm
 from vgtcore.errors import NothingToCorrect
-from vgtcore.initial_residual import check_initial_residual, load_set_vector
-from vgtcore.load_columns import load_columns
-from vgtcore.limits import Limits
+from vgtcore.correction.initial_residual import check_initial_residual, load_set_vector
+from vgtcore.correction.load_columns import load_columns
+from vgtcore.correction.limits import Limits
 from vgtcore.model import Model
-from vgtcore.random_errors import principal_columns
+from vgtcore.correction.random_errors import principal_columns
 from vgtcore.statics import Statics
 
 from placement.errors import PlacementError
@@ -78,7 +78,7 @@ class ScenarioSet:
     """The quadratic forms of M configurations × L load sets over c candidate rods.
 
     ``Phi`` (M, c, c), ``g`` (M, C, c), ``twoV`` (M, L): the form of
-    :class:`~vgtcore.influence.QuadraticForm` per configuration; ``Phi`` is an array or a
+    :class:`~vgtcore.correction.influence.QuadraticForm` per configuration; ``Phi`` is an array or a
     :class:`~placement.search.lazy.LazyPhi` (``lazy``). Labels: ``configurations``
     (M names), ``loads`` (L names), ``candidates`` (c rod ids, model order),
     ``rod_indices`` (c model rod indices), ``components`` (c component names or None).
@@ -338,9 +338,9 @@ def _is_case_list(spec) -> bool:
 
 def _columns(model: Model, name: str, spec) -> tuple[np.ndarray, np.ndarray]:
     """(mean load (N,), error columns (N, r)) of a load-set spec at this configuration
-    (self-weight and initial strains recomputed at its geometry, :mod:`vgtcore.load_columns`);
+    (self-weight and initial strains recomputed at its geometry, :mod:`vgtcore.correction.load_columns`);
     sets that leave nothing to correct (cases that cancel, a random part without variance,
-    no force on a free DOF) are refused (:func:`vgtcore.initial_residual.load_set_vector`)."""
+    no force on a free DOF) are refused (:func:`vgtcore.correction.initial_residual.load_set_vector`)."""
     if not isinstance(spec, dict):
         return spec, np.zeros((spec.size, 0))
     mean = load_set_vector(model, name, spec)
@@ -352,7 +352,7 @@ def _check_pooled(model: Model, objective: str, names, influence, twoV: np.ndarr
                   sets: np.ndarray, firsts) -> None:
     """A load set pooled from columns (random errors) leaves something to correct: its E[2V]
     is finite and positive; a fixed set among them has the checks of a single load
-    (:func:`vgtcore.initial_residual.check_initial_residual`)."""
+    (:func:`vgtcore.correction.initial_residual.check_initial_residual`)."""
     dofs = model.precision_dofs()[0] if objective == "points" else None
     for name, total, (first, width) in zip(names, sets, firsts):
         if width == 0:
@@ -372,7 +372,7 @@ def column_layout(model: Model, loads: dict, objective: str) -> tuple[int, ...]:
     """The error columns kept for each load set (0 for a fixed one): its independent errors,
     at most the rank of the objective's measure — the free DOFs (energy, component: the
     measure is a function of δ), the corrected DOFs (points) — so that the compression of
-    :func:`vgtcore.random_errors.principal_columns` is exact. The same for every configuration
+    :func:`vgtcore.correction.random_errors.principal_columns` is exact. The same for every configuration
     (it depends on the topology, the supports and the spec only)."""
     rank = model.precision_dofs()[0].size if objective == "points" else model.free_dofs.size
     return tuple(min(load_columns(model, spec).n_errors, rank) if isinstance(spec, dict) else 0
@@ -491,7 +491,7 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     ``storage``: ``"auto"``, ``"dense"`` or ``"lazy"`` (:func:`choose_storage`);
     ``cache_bytes``: a lazy set's block cache (default: a quarter of the free memory, see
     :class:`~placement.search.lazy.LazyPhi`); ``limits``: the force and stroke limits
-    (:class:`~vgtcore.limits.Limits`, default: the model's own).
+    (:class:`~vgtcore.correction.limits.Limits`, default: the model's own).
     A configuration whose K is singular raises
     :class:`~vgtcore.errors.SingularStructureError` naming it; a scenario that leaves
     nothing to correct (a load set whose cases cancel, no force on a free DOF, precision

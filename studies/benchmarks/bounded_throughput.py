@@ -5,9 +5,9 @@ Run from anywhere: ``python studies/benchmarks/bounded_throughput.py [--batch 60
 ``results/benchmarks/bounded_throughput.csv``.
 
 Data: the 12 configurations of ``studies/models/vgt4.toml``
-(:func:`vgtcore.examples.vgt4_configurations`) × its 3 load sets = 36 scenarios, the energy
+(:func:`vgtexamples.models.vgt4_configurations`) × its 3 load sets = 36 scenarios, the energy
 objective (eqs 22-27) over the 93 rods of kind "rod": per configuration the
-:class:`~vgtcore.influence.QuadraticForm` ``(Φ, g, 2V)``. For u = 4 and 8 links, random
+:class:`~vgtcore.correction.influence.QuadraticForm` ``(Φ, g, 2V)``. For u = 4 and 8 links, random
 placements (u distinct candidates each) are paired with every scenario until the batch holds
 ``--batch`` (placement, scenario) items: ``A = Φ_SS`` (batch, u, u), ``b = g_S`` (batch, u).
 
@@ -38,9 +38,9 @@ import pandas as pd
 
 from vgtcore import Influence, Statics
 from vgtcore.bounded import box_qp
-from vgtcore.examples import vgt4_configurations
+from vgtexamples.models import vgt4_configurations
 
-from placement.campaign.outputs import write_csv
+from placement.campaign.folder.outputs import write_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "bounded_throughput.csv"

@@ -7,7 +7,7 @@ per case, u and method).
 Three cases, the worst-case energy objective (eqs 22-27) throughout:
 
 * ``vgt4`` — ``studies/models/vgt4.toml``, u = 4 of its 93 rods of kind "rod", the 12
-  configurations × 3 load sets of ``tests/test_search.py`` (``vgtcore.examples``). The
+  configurations × 3 load sets of ``tests/test_search.py`` (``vgtexamples.models``). The
   reference is today's branch-and-bound *before* the bounds of ``docs/bounds.md``: the
   module ``placement/search/methods/bnb.py`` of commit ``BASE`` below, read with ``git
   show`` and run through the same driver in the same process (its pool bound over ranked
@@ -49,15 +49,15 @@ import numpy as np
 import pandas as pd
 
 from memory import peak_mem_mb
-from placement.campaign.configurations import solve_configurations
-from placement.campaign.outputs import write_csv
-from placement.campaign.precompute import precompute
+from placement.campaign.phases.configurations import solve_configurations
+from placement.campaign.folder.outputs import write_csv
+from placement.campaign.phases.precompute import precompute
 from placement.campaign.runner import Progress
-from placement.campaign.study_reader import load_study
+from placement.campaign.study.reader import load_study
 from placement.search import Problem, build_scenarios, search
 from placement.search.bounds import relative_gap, root_bound
 from placement.search.driver import run
-from vgtcore.examples import vgt4_configurations
+from vgtexamples.models import vgt4_configurations
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "certify.csv"

@@ -37,10 +37,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vgtcore.examples import vgt4_configurations
+from vgtexamples.models import vgt4_configurations
 from placement.search.scenarios import build_scenarios
 from placement.search import Problem, search
-from placement.campaign.outputs import write_csv
+from placement.campaign.folder.outputs import write_csv
 from memory import peak_mem_mb
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -3,7 +3,7 @@
 Run from anywhere: ``python studies/benchmarks/large_placement.py [--seeds 10]``; writes
 ``results/benchmarks/large_placement.csv`` (one row per method per seed).
 
-Problem: the lattice mast of ``vgtcore.examples`` (one cell, 89 bays: 360 nodes, 1513 rods, base
+Problem: the lattice mast of ``vgtexamples.models`` (one cell, 89 bays: 360 nodes, 1513 rods, base
 pinned), every rod a candidate, u = 8 active links, worst-case energy objective (eqs 22-27)
 over 10 configurations × 3 load sets:
 
@@ -51,9 +51,9 @@ from placement.search.methods.ga import GAOptions, GeneticSearch
 from placement.search.scenarios import build_scenarios
 from placement.search import Problem, search
 from placement.search.result import history_frame
-from vgtcore.examples import mast_model
+from vgtexamples.models import mast_model
 from vgtcore.model import LoadCase
-from placement.campaign.outputs import write_csv
+from placement.campaign.folder.outputs import write_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "large_placement.csv"

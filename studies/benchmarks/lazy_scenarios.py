@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from placement.campaign.outputs import write_csv
+from placement.campaign.folder.outputs import write_csv
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]

@@ -8,11 +8,11 @@ direct position problem on ``vgt4_reduced.toml`` (nominal, each actuator at its 
 stroke, all at min, two mixed settings), the full model placed from each — × its 3 load
 cases = 36 scenarios. For u = 4, 8 and 12 links:
 
-* batched: :class:`placement.search.objective.Objective` on random placements, all scenarios per
+* batched: :class:`placement.search.objective.batched.Objective` on random placements, all scenarios per
   call (best of 3 repeats);
 * naive: what a placement costs without the fast form — per placement and scenario the
   stiffness matrix is assembled and factorized and the correction solved by the direct
-  formulas (:func:`vgtcore.correction.correct`), timed on a small sample;
+  formulas (:func:`vgtcore.correction.direct.correct`), timed on a small sample;
 
 and the rate is scenario-evaluations (one placement on one scenario) per second. The naive
 values are checked against the batched ones (``max_abs_diff``).
@@ -21,8 +21,8 @@ With limits (rows ``limits`` ≠ "none"): every candidate is given a catalogue a
 rating, ``max_force`` = 5 kN and ``max_stroke`` = 0.1 mm (those of
 ``studies/paper_vgt_limits.toml``), so that each link force is bounded by
 min(5 kN, k · 0.1 mm); the batched objective then solves a box QP where a bound binds
-(:mod:`placement.search.bounded_batch`), and the naive reference is
-:func:`vgtcore.correction.correct` with the same limits. ``unbounded_rate`` is the batched rate
+(:mod:`placement.search.objective.bounded`), and the naive reference is
+:func:`vgtcore.correction.direct.correct` with the same limits. ``unbounded_rate`` is the batched rate
 without limits on the same placements, timed in turns with the bounded one (best of 5 each),
 ``slowdown`` = unbounded_rate / batched_rate (the issue's target: at most 5 at u = 4 and 8),
 ``binding_share`` the share of scenario evaluations whose unbounded forces leave the box and
@@ -48,12 +48,12 @@ import numpy as np
 import pandas as pd
 
 from vgtcore import Statics
-from vgtcore.correction import correct
-from vgtcore.examples import vgt4_configurations
-from vgtcore.limits import Limits
-from placement.search.objective import Objective
+from vgtcore.correction.direct import correct
+from vgtexamples.models import vgt4_configurations
+from vgtcore.correction.limits import Limits
+from placement.search.objective.batched import Objective
 from placement.search.scenarios import build_scenarios
-from placement.campaign.outputs import write_csv
+from placement.campaign.folder.outputs import write_csv
 from memory import peak_mem_mb
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -62,12 +62,12 @@ import numpy as np                                                    # noqa: E4
 import pandas as pd                                                   # noqa: E402
 
 from placement import parallel                                                 # noqa: E402
-from placement.campaign.configurations import solve_configurations            # noqa: E402
-from placement.campaign.outputs import Checkpoint, write_csv                  # noqa: E402
-from placement.campaign import precompute as campaign_precompute          # noqa: E402
+from placement.campaign.phases.configurations import solve_configurations            # noqa: E402
+from placement.campaign.folder.outputs import Checkpoint, write_csv                  # noqa: E402
+from placement.campaign.phases import precompute as campaign_precompute          # noqa: E402
 from placement.campaign.runner import Progress                                # noqa: E402
-from placement.campaign.searches import CAMPAIGN_OPTIONS, CHECKPOINT_EVERY, run_seed  # noqa: E402
-from placement.campaign.study_reader import load_study                        # noqa: E402
+from placement.campaign.phases.searches import CAMPAIGN_OPTIONS, CHECKPOINT_EVERY, run_seed  # noqa: E402
+from placement.campaign.study.reader import load_study                        # noqa: E402
 from placement.search import Problem, WorstScenario, run, search              # noqa: E402
 from placement.search.methods.ga import GAOptions, GeneticSearch              # noqa: E402
 from placement.search.scenarios import TASKS_PER_WORKER, build_scenarios      # noqa: E402

@@ -1,6 +1,6 @@
 """Benchmark: linear statics (eq 1) of vgtcore against OpenSeesPy on a growing 3D lattice mast.
 
-**Model.** The mast of vgtcore.examples (pinned base, random top loads, steel rods of 1 cm²) at
+**Model.** The mast of vgtexamples.models (pinned base, random top loads, steel rods of 1 cm²) at
 ``SIZES`` (bays, cells across the section): 102 to 115 260 rods.
 
 **Ours**, timed from arrays to displacements: ``model_from_arrays`` (validation) →
@@ -75,7 +75,7 @@ def max_rss_mb() -> float:
 
 
 def case(bays: int, cells: int):
-    from vgtcore.examples import mast_arrays, mast_supports_and_loads
+    from vgtexamples.models import mast_arrays, mast_supports_and_loads
     coords, rods = mast_arrays(bays, cells)
     fixed, loads = mast_supports_and_loads(coords, cells)
     return coords, rods, fixed, loads
@@ -84,7 +84,7 @@ def case(bays: int, cells: int):
 # -- workers (each size in fresh subprocesses) -----------------------------------------------
 
 def work_ours(bays: int, cells: int, repeat: int, out: Path) -> dict:
-    from vgtcore.examples import AREA, E_STEEL
+    from vgtexamples.models import AREA, E_STEEL
     from vgtcore import Statics, model_from_arrays
     base = max_rss_mb()
     coords, rods, fixed, loads = case(bays, cells)
@@ -114,7 +114,7 @@ def work_ours(bays: int, cells: int, repeat: int, out: Path) -> dict:
 def work_opensees(bays: int, cells: int, repeat: int, out: Path, combos: list) -> dict:
     import openseespy.opensees as ops
 
-    from vgtcore.examples import AREA, E_STEEL
+    from vgtexamples.models import AREA, E_STEEL
     coords, rods, fixed, loads = case(bays, cells)
     F = loads["L1"]
     loaded = np.flatnonzero(np.any(F != 0, axis=1))

@@ -1,6 +1,6 @@
 """Write ``mast12.toml``: a 12-bay 3D lattice mast with thermal, fabrication and tip loads.
 
-The lattice is :func:`vgtcore.examples.mast_model` (one 1 m × 1 m cell per level, 1 m bays,
+The lattice is :func:`vgtexamples.models.mast_model` (one 1 m × 1 m cell per level, 1 m bays,
 steel rods of 1e-4 m², the base pinned): 52 nodes, 204 rods. Added here:
 
 * ``alpha`` = 1.2e-5 1/K (steel) for every rod;
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vgtcore.examples import mast_model
+from vgtexamples.models import mast_model
 from vgtcore.model import model_from_dict, model_to_dict
 
 BAYS, WIDTH = 12, 1.0

@@ -1,6 +1,6 @@
 """Bounded link forces: the correction of eqs 22-30 with force limits, as a batched box QP.
 
-The fast form of the correction (:mod:`vgtcore.influence`) reduces every objective to a
+The fast form of the correction (:mod:`vgtcore.correction.influence`) reduces every objective to a
 quadratic form ``(Φ, g, 2V)``: for a placement S of u links in one scenario, with
 ``A = Φ_SS`` (u×u, symmetric positive semidefinite: the member flexibility of the links) and
 ``b = g_S`` (the rod elongations under the load), the residual energy after link forces f is
@@ -86,7 +86,7 @@ solve dropped a pivot (or kept one below ``SUSPECT_TOL``), projects the origin o
 optimal set ``{f_Z ∈ f*_Z + null(A_ZZ)} ∩ box`` — a least-distance problem. N, an
 orthonormal basis of ``null(A_ZZ)``, comes from the eigenvectors of the Jacobi-scaled
 ``D A_ZZ D`` with eigenvalues ≤ ``RANK_TOL`` times the largest (as
-:class:`~vgtcore.influence.QuadraticForm`, but scale-free), times D and orthonormalized by QR;
+:class:`~vgtcore.correction.influence.QuadraticForm`, but scale-free), times D and orthonormalized by QR;
 with ``P = N Nᵀ`` the point of the optimal set nearest the origin is ``x0 = f* − P f*`` plus
 a correction ``P_{:,W} y`` along the bounds W it meets. A primal active-set loop over W
 (same passes, masks and semidefinite Cholesky, on ``P_WW y = s_W c_W − x0_W``; a bound at +c

@@ -66,7 +66,7 @@ def box_qp(A, b, bound, *, tol: float = KKT_TOL, max_passes: int | None = None,
     are finished per item, see :mod:`vgtcore.bounded`); ``min_norm``: run the minimum-norm
     stage on singular items (default True). Returns a :class:`BoxQPResult`.
 
-    Example, one placement S of a :class:`~vgtcore.influence.QuadraticForm` (all its load
+    Example, one placement S of a :class:`~vgtcore.correction.influence.QuadraticForm` (all its load
     sets at once, one capacity c for every link)::
 
         f, value, active = box_qp(form.Phi[np.ix_(S, S)], form.g[:, S], c)
@@ -105,7 +105,7 @@ def bounded_beta(A, b, twoV, bound, **options) -> np.ndarray:
     each scenario (``QuadraticForm.twoV``), broadcast to the batch. With infinite bounds this
     is the unbounded ``β = 1 − bᵀ A⁺ b / 2V`` of eq 27 (:meth:`QuadraticForm.beta`); finite
     bounds can only raise it. β = 0 where 2V = 0 (nothing to correct), as
-    :class:`~vgtcore.influence.QuadraticForm`. For one placement S of a form:
+    :class:`~vgtcore.correction.influence.QuadraticForm`. For one placement S of a form:
     ``bounded_beta(form.Phi[np.ix_(S, S)], form.g[:, S], form.twoV, c)`` gives β per load.
     """
     twoV = np.asarray(twoV, dtype=float)

@@ -114,7 +114,7 @@ class Model:
     is (:meth:`rod_selection`).
     ``fixed`` (n_nodes, dim) marks supported directions. ``max_force`` (N, a bound on the
     link force |f| of eq 25) and ``max_stroke`` (m, a bound on |e|, e = f l / (E A)) per rod,
-    NaN where a rod has no limit, None when the model gives none (:mod:`vgtcore.limits`).
+    NaN where a rod has no limit, None when the model gives none (:mod:`vgtcore.correction.limits`).
     """
 
     name: str
@@ -246,7 +246,7 @@ class Model:
     def load_vector(self, name: str) -> np.ndarray:
         """Full nodal force vector (length N) of a load case: forces, self-weight and the
         equivalent forces of its initial strains (:mod:`vgtcore.initial_strain`). A random
-        case has no single load (:func:`vgtcore.load_columns.load_columns` gives its columns)."""
+        case has no single load (:func:`vgtcore.correction.load_columns.load_columns` gives its columns)."""
         case = self.load_case(name)
         if case.random:
             raise ModelError(f"{self.source}: load case {name!r} is random: it has no single "

@@ -36,7 +36,7 @@ import numpy as np
 from placement.search.bounds import (BlockOptions, BoundedPoolBound, PoolBound, base_beta,
                                      block_options, coupling_blocks, lagrangian_bound,
                                      scenario_gains, separable, split_blocks)
-from placement.search.objective import noise_floor, pivot_threshold
+from placement.search.objective.batched import noise_floor, pivot_threshold
 from placement.search.problem import Problem
 
 LARGE, ENTER, SMALL = 0, 1, 2

@@ -1,0 +1,97 @@
+"""The plots of a refinement (:mod:`placement.campaign.phases.refine`), from its CSV files alone.
+
+* ``refinement.png`` — per u: the objective of the sampled choice on the sampled
+  configurations (what a sampled study promises), its worst found by the refinement and the
+  check, the refined choice's objective and its worst on the check sample;
+* ``workspace.png`` — with two actuators in the box: β of the sampled and of the refined
+  choice at the featured u over the actuator box (the check sample, coloured by β), with the
+  sampled configurations, the settings that could not be assembled and the configurations
+  the refinement added.
+"""
+
+from __future__ import annotations
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from placement.campaign.tables.columns import read_links
+from placement.campaign.report.results_folder import read_table
+
+REFINE_PLOTS = ("refinement.png", "workspace.png")
+
+
+def refine_figures(t) -> dict:
+    """``{name: Figure}`` of the refinement plots of the results folder read by ``t`` (a
+    :class:`~placement.campaign.report.results_folder.Tables`; none without ``refinement.csv``),
+    at the featured u."""
+    folder = t.folder
+    if not (folder / "refinement.csv").is_file():
+        return {}
+    table = read_table(folder, "refinement.csv", (
+        "u", "sampled_links", "sampled_objective", "sampled_worst", "refined_links",
+        "refined_objective", "check_worst"))
+    figures = {"refinement.png": _rounds_figure(table)}
+    check = read_table(folder, "check.csv", ("u", "status", "choice", "beta"))
+    axes = [c for c in check.columns if c.startswith("length_")]
+    if len(axes) == 2:
+        configs = read_table(folder, "configurations.csv", ("status", "source"))
+        figures["workspace.png"] = _workspace_figure(check, configs, table, t.u, axes)
+    return figures
+
+
+def _axis_label(column: str) -> str:
+    """``length_a1_m`` → ``a1 (m)``."""
+    name, _, unit = column[len("length_"):].rpartition("_")
+    return f"{name} ({unit})" if name else column
+
+
+def _rounds_figure(table) -> Figure:
+    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    u = table["u"].to_numpy(int)
+    lines = (("sampled_objective", "o-", "C0", "sampled choice, on the sampled configurations"),
+             ("sampled_worst", "v--", "C0", "sampled choice, worst found"),
+             ("refined_objective", "s-", "C3", "refined choice, with the added configurations"),
+             ("check_worst", "x", "C3", "refined choice, worst on the check sample"))
+    for column, style, color, label in lines:
+        ax.plot(u, table[column].to_numpy(float), style, color=color, ms=6, label=label)
+    ax.set_xticks(u)
+    ax.set_xlabel("number of active links u")
+    ax.set_ylabel("worst-case β")
+    ax.set_title("Refinement: the worst case between the samples", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _workspace_figure(check, configs, table, u: int, axes) -> Figure:
+    fig = Figure(figsize=(11, 4.8), layout="constrained")
+    FigureCanvasAgg(fig)
+    rows = check[(check["u"] == u) & (check["status"] == "ok")]
+    lo, hi = float(rows["beta"].min()), float(rows["beta"].max())
+    row = table[table["u"] == u].iloc[0]
+    solved = configs["status"] == "ok"
+    marks = ((configs[solved & (configs["source"] != "refined")], "o", "white", "sampled"),
+             (configs[~solved], "X", "black", "cannot be assembled"),
+             (configs[configs["source"] == "refined"], "*", "red", "added by refinement"))
+    for k, choice in enumerate(("sampled", "refined")):
+        ax = fig.add_subplot(1, 2, k + 1)
+        points = rows[rows["choice"] == choice]
+        dots = ax.scatter(points[axes[0]], points[axes[1]], c=points["beta"], s=28,
+                          vmin=lo, vmax=hi, cmap="viridis")
+        for frame, marker, color, label in marks:
+            ax.scatter(frame[axes[0]], frame[axes[1]], marker=marker, s=110 if marker == "*"
+                       else 60, c=color, edgecolors="black", linewidths=0.8, label=label)
+        worst = points.loc[points["beta"].idxmax()] if len(points) else None
+        links = ", ".join(read_links(row[f"{choice}_links"], "refinement.csv"))
+        title = f"{choice} choice ({links})"
+        if worst is not None:
+            title += f": check max β = {float(worst['beta']):.4f}"
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel(_axis_label(axes[0]))
+        ax.set_ylabel(_axis_label(axes[1]))
+        fig.colorbar(dots, ax=ax, label=f"worst β over the load sets, u = {u}")
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
+    return fig
