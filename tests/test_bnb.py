@@ -17,7 +17,7 @@ from placement.campaign.folder.outputs import Checkpoint
 from placement.campaign.runner import run_campaign
 from placement.errors import PlacementError
 from placement.search import Problem, build_scenarios, search
-from placement.search.bounds import root_bound
+from placement.search.lower_bounds import root_bound
 from placement.search.driver import drive, run
 from placement.search.methods.bnb import BnbOptions, BranchAndBound
 

@@ -1,4 +1,4 @@
-"""The bounded correction (vgtcore.bounded) against independent solvers and the theory.
+"""The bounded correction (vgtcore.correction.bounded) against independent solvers and the theory.
 
 Every case is a least-squares problem ``½|R f + t|²`` (R tall, random; dependent columns
 for the rank-deficient cases), so that ``A = RᵀR`` and ``b = Rᵀt`` give
@@ -15,7 +15,7 @@ import pytest
 from scipy.optimize import lsq_linear, minimize
 
 from vgtcore import Influence, Statics, model_from_dict, model_to_dict
-from vgtcore.bounded import (
+from vgtcore.correction.bounded import (
     NEWTON_PASSES,
     BoxQPError,
     bounded_beta,

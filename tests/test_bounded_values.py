@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-from vgtcore.bounded import BoxQPError, box_qp, box_qp_values
+from vgtcore.correction.bounded import BoxQPError, box_qp, box_qp_values
 
 
 def cases(rng, n, u, rank=None, spread=0.0):

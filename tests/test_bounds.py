@@ -1,4 +1,4 @@
-"""Lower bounds (placement.search.bounds): never above the exhaustive optimum on random and
+"""Lower bounds (placement.search.lower_bounds): never above the exhaustive optimum on random and
 physical problems (nearly dependent links included), exact where the theory says so, and the
 coupled blocks against the self-stresses of the truss."""
 
@@ -15,7 +15,7 @@ from scipy.sparse.csgraph import connected_components
 from vgtcore import Statics, load_model, model_from_dict, model_to_dict
 from vgtexamples.models import tower3d, vgt4_configurations, warren
 from placement.search import Problem, build_scenarios, search
-from placement.search.bounds import (LagrangianBound, base_beta, block_options,
+from placement.search.lower_bounds import (LagrangianBound, base_beta, block_options,
                                      coupling_blocks, lagrange_weights, relative_gap,
                                      root_bound, scenario_gains, semidefinite_factor,
                                      split_blocks)

@@ -11,7 +11,7 @@ import pytest
 from vgtexamples.models import warren
 
 from placement.search import Problem, build_scenarios, search
-from placement.search.bounds import PoolBound, root_bound, separable
+from placement.search.lower_bounds import PoolBound, root_bound, separable
 
 from vgtexamples.models import error_load_sets, with_errors
 

@@ -217,7 +217,7 @@ def test_vgt_search_with_limits_measure_and_requirement(capsys):
 def test_large_placements_and_lazy_storage_with_limits():
     """u = 12 and 16 links (a box QP per item of that size), against box_qp item by item;
     and a lazy scenario set gives the dense values."""
-    from vgtcore.bounded import bounded_beta
+    from vgtcore.correction.bounded import bounded_beta
     model = twin_truss()
     coords = configurations(model, 2)
     limits = limits_of(model, seed=11)

@@ -9,7 +9,7 @@ import pytest
 from vgtexamples.models import vgt4_configurations, warren
 
 from vgtcore import load_model
-from placement.search.bounds import PoolBound
+from placement.search.lower_bounds import PoolBound
 from placement.search.methods.bnb_tree import weakest_pool_order
 from placement.search.driver import drive
 from placement.search.methods.ga import (GAOptions, GAState, GeneticSearch, evaluation_budget,

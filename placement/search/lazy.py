@@ -133,7 +133,7 @@ class LazyPhi:
     def rows(self, b: int) -> np.ndarray:
         """``Φ_m[J, :]`` (|J|, c, M) of column block ``b`` (positions J), every configuration,
         computed as the cache computes it but not kept: a pass over all of Φ (the coupling
-        of the candidates, :func:`placement.search.bounds.coupling_blocks`) leaves the cache
+        of the candidates, :func:`placement.search.lower_bounds.coupling_blocks`) leaves the cache
         as it was."""
         if self._sources is None:
             self._sources = [CandidateColumns(Statics(model), self.rods, self.objective)

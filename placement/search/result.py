@@ -5,7 +5,7 @@ per-scenario values are recomputed there (not counted as search evaluations), so
 reports them the same way. Every result carries a ``lower_bound`` on the optimum of its
 problem and the ``gap`` of its objective to it: a method that proves its answer optimal
 (``exhaustive``, a ``bnb`` that exhausted its tree) passes its own value, every other result
-gets the root bound of :func:`placement.search.bounds.root_bound`.
+gets the root bound of :func:`placement.search.lower_bounds.root_bound`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from placement.search.bounds import relative_gap, root_bound
+from placement.search.lower_bounds import relative_gap, root_bound
 from placement.search.objective.batched import Objective
 from placement.search.problem import Problem
 

@@ -45,7 +45,7 @@ from typing import Mapping
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from vgtcore.bounded import box_qp
+from vgtcore.correction.bounded import box_qp
 from vgtcore.correction.direct import OBJECTIVES
 from vgtcore.errors import ModelError, VGTError
 from vgtcore.correction.influence import Influence, QuadraticForm
@@ -171,7 +171,7 @@ class ScenarioSet:
     def column_forces(self, m: int, S) -> np.ndarray:
         """Link forces ``f = −Φ_SS⁺ g_S`` (C, u) of each load column (eq 25), configuration m;
         with limits (fixed load sets only) the minimum-norm optimum within
-        ``|f| ≤ bounds[m, S]`` (:func:`vgtcore.bounded.box_qp`)."""
+        ``|f| ≤ bounds[m, S]`` (:func:`vgtcore.correction.bounded.box_qp`)."""
         S = np.asarray(S, dtype=np.intp)
         if self.bounds is not None:
             self.check_bounded()

@@ -1,4 +1,4 @@
-"""Throughput of the bounded correction (:func:`vgtcore.bounded.box_qp`) against the unbounded
+"""Throughput of the bounded correction (:func:`vgtcore.correction.bounded.box_qp`) against the unbounded
 batched solve, on VGT placements × scenarios.
 
 Run from anywhere: ``python studies/benchmarks/bounded_throughput.py [--batch 60000]``; writes
@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from vgtcore import Influence, Statics
-from vgtcore.bounded import box_qp
+from vgtcore.correction.bounded import box_qp
 from vgtexamples.models import vgt4_configurations
 
 from placement.campaign.folder.outputs import write_csv

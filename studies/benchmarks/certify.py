@@ -55,7 +55,7 @@ from placement.campaign.phases.precompute import precompute
 from placement.campaign.runner import Progress
 from placement.campaign.study.reader import load_study
 from placement.search import Problem, build_scenarios, search
-from placement.search.bounds import relative_gap, root_bound
+from placement.search.lower_bounds import relative_gap, root_bound
 from placement.search.driver import run
 from vgtexamples.models import vgt4_configurations
 

@@ -12,10 +12,10 @@
   random rod error;
 * :mod:`~vgtcore.correction.random_errors` — the expected correction of random errors and
   its Monte Carlo estimate;
-* :mod:`~vgtcore.correction.limits` — force and stroke limits: the bound of each link.
+* :mod:`~vgtcore.correction.limits` — force and stroke limits: the bounds of each link;
+* :mod:`~vgtcore.correction.bounded` — the correction within those bounds: a batched box QP.
 
-May import :mod:`vgtcore.errors`, :mod:`vgtcore.geometry`, :mod:`vgtcore.initial_strain` and
-:mod:`vgtcore.bounded` (the box QP of a bounded correction); never :mod:`vgtcore.model`,
-:mod:`vgtcore.statics` or anything above vgtcore. The public names are exported by
+May import :mod:`vgtcore.errors`, :mod:`vgtcore.geometry` and :mod:`vgtcore.initial_strain`;
+never :mod:`vgtcore.model`, :mod:`vgtcore.statics` or anything above vgtcore. The public names are exported by
 :mod:`vgtcore` itself (``from vgtcore import correct, Influence``).
 """

@@ -20,7 +20,7 @@ has no β of its own (None).
 Real actuators (:mod:`vgtcore.correction.limits`): with force or stroke limits the forces are bounded,
 ``|f_j| ≤ b_j``, and each objective's residual is minimized over that box — the same ``A`` and
 ``b`` of eq 26 (energy; ``Wᵀ ξ W`` and ``Wᵀ ξ δ_c`` of the normal equations of eqs 28-30 for the
-points; per component for the component objective), solved by :func:`vgtcore.bounded.box_qp`
+points; per component for the component objective), solved by :func:`vgtcore.correction.bounded.box_qp`
 instead of eq 25: the minimum-norm optimum, with the unbounded β beside it.
 """
 
@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.linalg as la
 
-from ..bounded import box_qp
+from .bounded import box_qp
 from .components import build_components, local_rod_vectors
 from ..errors import ModelError
 from .initial_residual import check_initial_residual, check_reaches_free_dofs
@@ -174,7 +174,7 @@ def least_squares_forces(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 def bounded_forces(A: np.ndarray, b: np.ndarray, bound: np.ndarray):
     """The minimum-norm minimizer of ``½ fᵀ A f − bᵀ f`` (whose unbounded minimizer solves
     ``A f = b``, eq 25) subject to ``|f| ≤ bound``, and which links sit at a bound (int8,
-    ±1 or 0): :func:`vgtcore.bounded.box_qp` on ``(A, −b)``."""
+    ±1 or 0): :func:`vgtcore.correction.bounded.box_qp` on ``(A, −b)``."""
     result = box_qp(A, -b, bound)
     return result.forces, result.active
 

@@ -9,7 +9,7 @@ configuration at hand (eq 31). A catalogue actuator has a rated force and a stro
 one bound on the force per link and configuration (the stroke limit is worth more force on
 a stiffer, shorter link). A limit that is not given is +inf; with no limit at all the
 correction is the unbounded one of eqs 19-30. With limits it is the box-constrained problem
-solved by :mod:`vgtcore.bounded`.
+solved by :mod:`vgtcore.correction.bounded`.
 
 Where the limits come from (:meth:`Limits.of`): a model file gives ``max_force`` and
 ``max_stroke`` per rod or in its ``[defaults]`` (:attr:`Model.max_force`, NaN: none); a

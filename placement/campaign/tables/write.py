@@ -34,7 +34,7 @@ from placement.campaign.tables.actuators import (link_limits_columns, placement_
 from placement.campaign.folder.outputs import plain, write_csv, write_json
 from placement.campaign.study.types import Study
 from placement.search import SearchResult, ScenarioSet
-from placement.search.bounds import relative_gap
+from placement.search.lower_bounds import relative_gap
 from placement.campaign.phases.configurations import SolvedConfigurations
 from placement.campaign.tables.error_sources import failure_table, random_table
 from placement.campaign.tables.refinement import (check_table, refine_history, refinement_summary,

@@ -4,7 +4,7 @@
 candidates split into coupled blocks (rods that share no self-stress do not interact, eq 27
 is additive over blocks), small blocks are decided subset by subset with exact gains and the
 Lagrangian bound over the scenarios, large blocks rod by rod with the monotone pool bound
-(:mod:`placement.search.bounds`; ``docs/bounds.md`` says why each bound is valid). A node is
+(:mod:`placement.search.lower_bounds`; ``docs/bounds.md`` says why each bound is valid). A node is
 pruned unless its bound is below the incumbent by more than ``tol``, so when the tree is
 exhausted no placement beats the returned one by more than ``tol`` (plus round-off) and the
 result's gap is 0.
@@ -27,7 +27,7 @@ least bound over the open nodes as its ``lower_bound``. A node limit is determin
 limit depends on the machine.
 
 **Random load sets and one-failure.** The blocks and the Lagrangian bound are used only for
-problems that are :func:`~placement.search.bounds.separable`; with random load sets (β
+problems that are :func:`~placement.search.lower_bounds.separable`; with random load sets (β
 pools several load columns) or ``robust = "one-failure"`` the tree has one pooled block of
 every candidate and each node is bounded by the plain pool bound — q pooled over a random
 set's columns, and under one-failure the largest of ``aggregate β(C ∪ R)`` and
@@ -44,7 +44,7 @@ import numpy as np
 
 from placement.errors import PlacementError
 from placement.parallel import parallel_map
-from placement.search.bounds import relative_gap
+from placement.search.lower_bounds import relative_gap
 from placement.search.driver import SearchMethod
 from placement.search.resources import Demand
 from placement.search.methods.bnb_tree import Tree, open_bound

@@ -1,9 +1,9 @@
 """The branch-and-bound tree: its nodes, their bounds and children, and the exploration of a
 subtree — what :mod:`placement.search.methods.bnb` drives, round by round.
 
-The candidates split into coupled blocks (:func:`~placement.search.bounds.coupling_blocks`).
+The candidates split into coupled blocks (:func:`~placement.search.lower_bounds.coupling_blocks`).
 Blocks with few enough subsets are *enumerated*: each of their subsets is an option with
-exact gains (:class:`~placement.search.bounds.BlockOptions`). The rest are *pooled*: their
+exact gains (:class:`~placement.search.lower_bounds.BlockOptions`). The rest are *pooled*: their
 rods are ranked (:func:`weakest_pool_order`) and branched one at a time with the pool bound.
 A node fixes part of the placement in two phases:
 
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from placement.search.bounds import (BlockOptions, BoundedPoolBound, PoolBound, base_beta,
+from placement.search.lower_bounds import (BlockOptions, BoundedPoolBound, PoolBound, base_beta,
                                      block_options, coupling_blocks, lagrangian_bound,
                                      scenario_gains, separable, split_blocks)
 from placement.search.objective.batched import noise_floor, pivot_threshold
@@ -159,12 +159,12 @@ class Tree:
     ``tol``: the pruning margin. Building it enumerates the blocks' subsets
     (``setup_evaluations`` objective evaluations) and factors the pooled rods' Φ.
 
-    A problem that is not :func:`~placement.search.bounds.separable` (random load sets,
+    A problem that is not :func:`~placement.search.lower_bounds.separable` (random load sets,
     whose β pools several load columns, ``robust = "one-failure"``, force or stroke limits,
     the residual measure) gets no blocks and no Lagrangian bound: every candidate is one
     pooled block, branched rod by rod, and a node's bound is the plain pool bound
-    (:class:`~placement.search.bounds.PoolBound`, pooled over a random set's columns, with
-    the lost-link bound under one-failure; :class:`~placement.search.bounds.BoundedPoolBound`
+    (:class:`~placement.search.lower_bounds.PoolBound`, pooled over a random set's columns, with
+    the lost-link bound under one-failure; :class:`~placement.search.lower_bounds.BoundedPoolBound`
     with limits).
     """
 

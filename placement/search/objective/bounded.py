@@ -1,7 +1,7 @@
 """The batched objective with force limits: each link force bounded, |f_j| ≤ b_{m,j}.
 
 With limits (:mod:`vgtcore.correction.limits`) the correction of placement S in scenario s = (m, l) is
-the box QP of :mod:`vgtcore.bounded`,
+the box QP of :mod:`vgtcore.correction.bounded`,
 
     q*_s(S) = min ½ fᵀ Φ_{m,SS} f + g_{s,S}ᵀ f   over  −b_{m,S} ≤ f ≤ b_{m,S},
     β_s(S) = 1 + 2 q*_s(S) / 2V_s                                       (eq 27 with limits),
@@ -12,7 +12,7 @@ factorization that gives the unbounded value (:func:`forces_from_factor` adds th
 substitution ``Lᵀ x = y``, f = −x); where it lies inside the box it is optimal for the bounded
 problem too, and β is the unbounded one. Only the items with a link beyond its bound — the
 (placement, configuration, load) triples where the limit binds — go to
-:func:`vgtcore.bounded.box_qp_values`, all of them in one batched call, batch-last as the
+:func:`vgtcore.correction.bounded.box_qp_values`, all of them in one batched call, batch-last as the
 objective gathers them, starting from the bounds that the unbounded forces violate (the
 unbounded pass is done already; the value is unique, so no minimum-norm stage). A basic
 solution of a dependent set (dropped columns carry no force) that leaves the box while
@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vgtcore.bounded import box_qp_values
+from vgtcore.correction.bounded import box_qp_values
 
 
 def forces_from_factor(columns: list, u: int) -> np.ndarray:
@@ -88,7 +88,7 @@ def binding_items(beta, Phi_SS, g_S, f, bounds, twoV, corrects, screen=None):
 
 class BindingItems:
     """The box QPs of one evaluation, gathered over its chunks and solved in one batched call
-    of :func:`vgtcore.bounded.box_qp_values` (few large calls cost less than many small
+    of :func:`vgtcore.correction.bounded.box_qp_values` (few large calls cost less than many small
     ones: a pass of the vectorized method has a fixed cost in Python per link pair).
 
     ``twoV`` (M, L): 2V of the scenarios (1 where it is 0). :meth:`add` takes the output of

@@ -3,7 +3,7 @@
 :func:`box_qp_values` is the path of callers that need only ``q*`` of many box QPs whose data
 already sit batch-last — the placement objective gathers ``Φ_SS`` as (u, u, n) — and that
 know a good first working set: the bounds that the unbounded optimum of eq 25 violates.
-Starting there skips the unbounded pass that :func:`~vgtcore.bounded.box_qp` begins with
+Starting there skips the unbounded pass that :func:`~vgtcore.correction.bounded.box_qp` begins with
 (the caller has made it already) and the two transposes of the batch-first interface. The
 passes, the per-item fallback and the tolerances are those of :func:`box_qp`; the optimal
 value is unique, so the minimum-norm stage is not needed and not run.

@@ -1,4 +1,4 @@
-"""The batched kernels of the box QP (:mod:`vgtcore.bounded`), batch-last.
+"""The batched kernels of the box QP (:mod:`vgtcore.correction.bounded`), batch-last.
 
 The semidefinite Cholesky face solve (:func:`sd_solve`), ``A x`` (:func:`matvec`), the scale σ
 of the relative KKT test (:func:`kkt_scale`, :func:`kkt`, :func:`kkt_tests`) and the step to the box

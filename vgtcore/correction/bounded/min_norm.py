@@ -1,4 +1,4 @@
-"""The minimum-norm stage of the box QP (:mod:`vgtcore.bounded`).
+"""The minimum-norm stage of the box QP (:mod:`vgtcore.correction.bounded`).
 
 Where A over the unpinned links is singular the optimal forces are not unique; this stage
 projects the origin onto the optimal set (a least-distance problem over the null space of
@@ -18,7 +18,7 @@ from .tolerances import PIVOT_TOL, RANK_TOL
 
 
 def min_norm_stage(AT, bT, cT, f, tol, cap):
-    """Minimum-norm optimum of singular items (:mod:`vgtcore.bounded`). Batch-last (u, ·, m).
+    """Minimum-norm optimum of singular items (:mod:`vgtcore.correction.bounded`). Batch-last (u, ·, m).
 
     Returns (f (u, m), passes, items finished per item).
     """

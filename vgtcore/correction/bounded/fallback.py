@@ -1,10 +1,10 @@
-"""The exact per-item fallback of the box QP (:mod:`vgtcore.bounded`).
+"""The exact per-item fallback of the box QP (:mod:`vgtcore.correction.bounded`).
 
 An item that the vectorized passes did not finish within their cap, or whose face system
 was inconsistent (b with a component outside range(A)), is solved alone by the primal
 active-set loop with minimum-norm face solves by eigenvalues of the Jacobi-scaled face,
 Bland's rule against cycling, and a descent step along the null space on an inconsistent
-face (:class:`~vgtcore.bounded.errors.BoxQPError` when no bound stops it).
+face (:class:`~vgtcore.correction.bounded.errors.BoxQPError` when no bound stops it).
 """
 
 from __future__ import annotations

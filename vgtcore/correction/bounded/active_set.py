@@ -1,8 +1,8 @@
-"""The vectorized passes of the box QP (:mod:`vgtcore.bounded`): projected Newton, then the
+"""The vectorized passes of the box QP (:mod:`vgtcore.correction.bounded`): projected Newton, then the
 primal active-set method, on a whole chunk of items at once.
 
-Every pass solves the face of each open item (:func:`~vgtcore.bounded.kernels.sd_solve`),
-tests its multipliers and feasibility (:func:`~vgtcore.bounded.kernels.kkt_tests`) and
+Every pass solves the face of each open item (:func:`~vgtcore.correction.bounded.kernels.sd_solve`),
+tests its multipliers and feasibility (:func:`~vgtcore.correction.bounded.kernels.kkt_tests`) and
 updates its working set: for the first ``newton`` passes by a projected-Newton step (release
 every wrong-signed bound, add every violated one at once), after that by the monotone primal
 active-set method from a feasible point (step to the box, or release the worst violator).
@@ -52,7 +52,7 @@ class OpenItems:
 
 def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0, start=None,
                dropped_tol: float | None = None):
-    """The vectorized passes (:mod:`vgtcore.bounded`): projected-Newton passes (release every
+    """The vectorized passes (:mod:`vgtcore.correction.bounded`): projected-Newton passes (release every
     wrong-signed bound, add every violated one) while ``pass ≤ newton``, then the monotone
     primal active-set method for the items still open. Batch-last. Returns
     (f (u, n), singular (n,), passes, the items left for the per-item fallback).
@@ -65,8 +65,8 @@ def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0, start=None,
     nearly dependent link whose gradient is below it does not send its item to the per-item
     fallback (which would move it along the nearly null direction as far as its bound
     allows, for a gain of about that gradient times the bound).
-    The convergence test uses the σ of :func:`~vgtcore.bounded.kkt_residual` (see
-    :func:`~vgtcore.bounded.kernels.kkt_tests`).
+    The convergence test uses the σ of :func:`~vgtcore.correction.bounded.kkt_residual` (see
+    :func:`~vgtcore.correction.bounded.kernels.kkt_tests`).
     """
     u, n = bT.shape
     f = np.zeros((u, n))
@@ -137,7 +137,7 @@ def first_pass_checks(items: OpenItems, free, pivots, dropped, Md, offset: int) 
 
 
 def multiplier_tests(items: OpenItems, p, free, dropped, tol, dropped_tol=None):
-    """The KKT tests of the face solutions (:func:`~vgtcore.bounded.kernels.kkt_tests`) on
+    """The KKT tests of the face solutions (:func:`~vgtcore.correction.bounded.kernels.kkt_tests`) on
     the items that need them — a working bound or a dropped pivot; (None, None, None) when
     none does (then p is the unbounded solution of every item). ``dropped_tol``: the
     tolerance of the dropped links' stationarity (default ``tol``)."""

@@ -103,14 +103,14 @@ Inputs are checked: NaN or infinite A or b, NaN or negative bounds, shapes that 
 broadcast, a non-symmetric or indefinite A raise :class:`BoxQPError` (a ``ValueError``)
 with one line. The result is never NaN.
 
-**Modules.** :mod:`~vgtcore.bounded.solver` (the public functions and the chunks),
-:mod:`~vgtcore.bounded.layout` (input checks, batch-last layout),
-:mod:`~vgtcore.bounded.kernels` (the batched face solve, the KKT scale and tests, the step to
-the box), :mod:`~vgtcore.bounded.active_set` (the vectorized passes),
-:mod:`~vgtcore.bounded.fallback` (the per-item loop), :mod:`~vgtcore.bounded.min_norm` (the
-minimum-norm stage), :mod:`~vgtcore.bounded.values` (:func:`box_qp_values`: the optimal
+**Modules.** :mod:`~vgtcore.correction.bounded.solver` (the public functions and the chunks),
+:mod:`~vgtcore.correction.bounded.layout` (input checks, batch-last layout),
+:mod:`~vgtcore.correction.bounded.kernels` (the batched face solve, the KKT scale and tests, the step to
+the box), :mod:`~vgtcore.correction.bounded.active_set` (the vectorized passes),
+:mod:`~vgtcore.correction.bounded.fallback` (the per-item loop), :mod:`~vgtcore.correction.bounded.min_norm` (the
+minimum-norm stage), :mod:`~vgtcore.correction.bounded.values` (:func:`box_qp_values`: the optimal
 values alone, batch-last, from a given working set: the placement objective's path) and
-:mod:`~vgtcore.bounded.tolerances`.
+:mod:`~vgtcore.correction.bounded.tolerances`.
 """
 
 from .errors import BoxQPError

@@ -1,6 +1,6 @@
-"""The error of the box QP (:mod:`vgtcore.bounded`)."""
+"""The error of the box QP (:mod:`vgtcore.correction.bounded`)."""
 
-from ..errors import VGTError
+from ...errors import VGTError
 
 
 class BoxQPError(VGTError, ValueError):

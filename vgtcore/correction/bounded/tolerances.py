@@ -1,4 +1,4 @@
-"""The tolerances and sizes of the box QP (:mod:`vgtcore.bounded`), in one place."""
+"""The tolerances and sizes of the box QP (:mod:`vgtcore.correction.bounded`), in one place."""
 
 #: a Cholesky pivot not above this fraction of its own diagonal entry marks a dependent link
 #: (as in the batched objective, :mod:`placement`)
@@ -15,7 +15,7 @@ INDEFINITE_TOL = 1e-8
 SUSPECT_TOL = 1e-6
 #: relative eigenvalue cut-off of the null space in the minimum-norm stage
 RANK_TOL = 1e-12
-#: relative KKT tolerance of the convergence test (see :func:`vgtcore.bounded.kkt_residual`)
+#: relative KKT tolerance of the convergence test (see :func:`vgtcore.correction.bounded.kkt_residual`)
 KKT_TOL = 1e-12
 #: projected-Newton passes (plus u // 2) before an open item turns to the primal method
 NEWTON_PASSES = 6
