@@ -13,6 +13,8 @@ import pytest
 from vgtcore import ModelError, Statics, model_from_dict, model_to_dict
 from vgtcore.examples import tower3d
 
+from opensees_run import run_opensees
+
 E, A, ALPHA = 2.1e11, 1e-4, 1.2e-5
 
 
@@ -75,48 +77,53 @@ def strained_tower(seed=3):
     return model_from_dict(base, source="strained-tower")
 
 
+#: linear statics of a 3D truss in OpenSeesPy, run by :func:`opensees_statics` in a child
+#: process (stdin: the truss as JSON; stdout: displacements and axial forces as JSON)
+OPENSEES_STATICS = """
+import json, sys
+import openseespy.opensees as ops
+m = json.load(sys.stdin)
+ops.wipe()
+ops.model("basic", "-ndm", 3, "-ndf", 3)
+for i, (x, fixed) in enumerate(zip(m["coords"], m["fixed"])):
+    ops.node(i + 1, *x)
+    if any(fixed):
+        ops.fix(i + 1, *fixed)
+for i, ((a, b), E, A, eps0) in enumerate(zip(m["rods"], m["E"], m["A"], m["eps0"])):
+    ops.uniaxialMaterial("Elastic", 2 * i + 1, E)
+    ops.uniaxialMaterial("InitStrainMaterial", 2 * i + 2, 2 * i + 1, eps0)
+    ops.element("Truss", i + 1, a + 1, b + 1, A, 2 * i + 2)
+ops.timeSeries("Linear", 1)
+ops.pattern("Plain", 1, 1)
+for i, force in m["loads"]:
+    ops.load(i + 1, *force)
+for cmd, args in (("system", ("FullGeneral",)), ("numberer", ("Plain",)),
+                  ("constraints", ("Plain",)), ("integrator", ("LoadControl", 1.0)),
+                  ("algorithm", ("Linear",)), ("analysis", ("Static",))):
+    getattr(ops, cmd)(*args)
+assert ops.analyze(1) == 0
+out = {"delta": [ops.nodeDisp(i + 1) for i in range(len(m["coords"]))],
+       "N": [ops.eleResponse(i + 1, "axialForce")[0] for i in range(len(m["rods"]))]}
+ops.wipe()
+print(json.dumps(out))
+"""
+
+
 def opensees_statics(model, case):
-    """Displacements (N,) and axial forces (b,) by OpenSees: Truss elements whose material is an
-    Elastic one wrapped in InitStrainMaterial (initial strain −e⁰/L: OpenSees' wrapped strain is
-    ε + ε₀, ours N = k (elongation − e⁰))."""
-    ops = pytest.importorskip("openseespy.opensees", reason="openseespy is not installed")
+    """Displacements (N,) and axial forces (b,) by OpenSees (in a child process: see
+    tests/opensees_run.py): Truss elements whose material is an Elastic one wrapped in
+    InitStrainMaterial (initial strain −e⁰/L: OpenSees' wrapped strain is ε + ε₀, ours
+    N = k (elongation − e⁰))."""
     e0 = model.free_elongations(case.name)
-    L = model.lengths
-    ops.wipe()
-    ops.model("basic", "-ndm", 3, "-ndf", 3)
-    for i, x in enumerate(model.coords):
-        ops.node(i + 1, *map(float, x))
-        if model.fixed[i].any():
-            ops.fix(i + 1, *map(int, model.fixed[i]))
-    for i, (a, b) in enumerate(model.rod_nodes):
-        ops.uniaxialMaterial("Elastic", 2 * i + 1, float(model.E[i]))
-        ops.uniaxialMaterial("InitStrainMaterial", 2 * i + 2, 2 * i + 1, float(-e0[i] / L[i]))
-        ops.element("Truss", i + 1, int(a) + 1, int(b) + 1, float(model.A[i]), 2 * i + 2)
-    ops.timeSeries("Linear", 1)
-    ops.pattern("Plain", 1, 1)
-    for i in np.flatnonzero(np.any(case.forces != 0, axis=1)):
-        ops.load(int(i) + 1, *map(float, case.forces[i]))
-    for cmd, args in (("system", ("FullGeneral",)), ("numberer", ("Plain",)),
-                      ("constraints", ("Plain",)), ("integrator", ("LoadControl", 1.0)),
-                      ("algorithm", ("Linear",)), ("analysis", ("Static",))):
-        getattr(ops, cmd)(*args)
-    assert ops.analyze(1) == 0
-    delta = np.array([ops.nodeDisp(i + 1) for i in range(model.n_nodes)]).ravel()
-    N = np.array([ops.eleResponse(i + 1, "axialForce")[0] for i in range(model.n_rods)])
-    ops.wipe()
-    return delta, N
+    data = {"coords": model.coords.tolist(), "fixed": model.fixed.astype(int).tolist(),
+            "rods": model.rod_nodes.tolist(), "E": model.E.tolist(), "A": model.A.tolist(),
+            "eps0": (-e0 / model.lengths).tolist(),
+            "loads": [[int(i), case.forces[i].tolist()]
+                      for i in np.flatnonzero(np.any(case.forces != 0, axis=1))]}
+    out = run_opensees(OPENSEES_STATICS, data)
+    return np.array(out["delta"]).ravel(), np.array(out["N"])
 
 
-def _opensees_available():
-    try:
-        import openseespy.opensees  # noqa: F401
-    except Exception as exc:            # missing, or its shared libraries (libblas3) are
-        return f"openseespy cannot be imported: {exc}"
-    return None
-
-
-@pytest.mark.skipif(_opensees_available() is not None,
-                    reason=str(_opensees_available()))
 def test_thermal_and_fabrication_statics_equal_opensees_on_a_3d_truss():
     model = strained_tower()
     case = model.load_case("mixed")
