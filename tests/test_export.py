@@ -1,10 +1,9 @@
-"""Export to OpenSees and ParaView: the OpenSeesPy script reproduces vgt's statics (run when
-openseespy is installed), the VTK file holds the rods, kinds, links, displacements and axial
-forces of vgt's statics and correction, and a campaign exports its best placements."""
+"""Export to OpenSees and ParaView: the OpenSeesPy script reproduces vgt's statics (run in a
+child process, tests/opensees_run.py), the VTK file holds the rods, kinds, links,
+displacements and axial forces of vgt's statics and correction, and a campaign exports its
+best placements."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import meshio
@@ -17,26 +16,20 @@ from vgtcore import ModelError, Statics, correct, load_model
 from vgtcore.export import opensees_script
 from vgtcore.model import ROD_KINDS
 
+from opensees_run import run_opensees
+
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "studies" / "models"
-
-
-def run_script(path: Path) -> dict:
-    done = subprocess.run([sys.executable, str(path)], capture_output=True, text=True,
-                          timeout=120)
-    assert done.returncode == 0, done.stderr
-    return json.loads(done.stdout)
 
 
 @pytest.mark.parametrize("name, case", [("vgt4", None), ("warren8", "1.2*F1+-0.4*F2"),
                                         ("fig7", "payload")])
 def test_opensees_script_reproduces_vgt_static(name, case, tmp_path, capsys):
-    pytest.importorskip("openseespy.opensees")
     model_path = MODELS / f"{name}.toml"
     argv = ["export", str(model_path), "--to", "opensees", "-o", str(tmp_path / "ops.py")]
     assert main(argv + (["--case", case] if case else [])) == 0
     assert capsys.readouterr().out.strip() == str(tmp_path / "ops.py")
-    cases = run_script(tmp_path / "ops.py")["cases"]
+    cases = run_opensees(tmp_path / "ops.py")["cases"]
     model = load_model(model_path)
     assert list(cases) == ([case] if case else list(model.load_names))
     for c, got in cases.items():
