@@ -12,7 +12,8 @@ import pytest
 
 from placement import build_study, run_study
 from vgtcli import main
-from vgtcore import ModelError, Statics, correct, load_model
+from vgtcore import ModelError, Statics, correct, load_model, model_to_dict
+from vgtcore.examples import tower3d
 from vgtcore.export import opensees_script
 from vgtcore.model import ROD_KINDS
 
@@ -22,31 +23,98 @@ ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "studies" / "models"
 
 
-@pytest.mark.parametrize("name, case", [("vgt4", None), ("warren8", "1.2*F1+-0.4*F2"),
-                                        ("fig7", "payload")])
-def test_opensees_script_reproduces_vgt_static(name, case, tmp_path, capsys):
-    model_path = MODELS / f"{name}.toml"
+def strained_model(folder: Path) -> Path:
+    """A model file: the 3D tower (statically indeterminate, so initial strains stress it) with
+    alpha and density per rod, a thermal case, a length-error case, a mixed one (forces,
+    self-weight, temperatures, length errors) and a random case."""
+    base = model_to_dict(tower3d(levels=3, seed=3))
+    rng = np.random.default_rng(3)
+    rods = [r["id"] for r in base["rods"]]
+    for r in base["rods"]:
+        r["alpha"] = float(rng.uniform(0.5e-5, 2.5e-5))
+        r["density"] = 2700.0
+    errors = {r: float(x) for r, x in zip(rods[::2], rng.normal(0, 2e-4, len(rods[::2])))}
+    base["groups"] = {"sun": rods[::3]}
+    base["loads"] += [
+        {"name": "hot", "temperature": {"sun": 60.0, "default": -10.0}},
+        {"name": "made", "length_errors": errors},
+        {"name": "mixed", "forces": base["loads"][0]["forces"], "gravity": [0.0, 0.0, -9.81],
+         "temperature": {"sun": 30.0}, "length_errors": errors},
+        {"name": "fab", "kind": "random", "length_sigma": {"default": 1e-4}}]
+    path = folder / "strained.json"
+    path.write_text(json.dumps(base), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("name, cases", [
+    ("vgt4", None), ("warren8", ["1.2*F1+-0.4*F2"]), ("fig7", ["payload"]),
+    ("warren8", ["F1", "1.2*F1+-0.4*F2", "F1"]),          # several --case, one of them twice
+    ("strained", None), ("strained", ["hot", "made", "0.5*mixed+2*L1"]),
+    ("mast12", None)])                                  # a thermal case beside a random one
+def test_opensees_script_reproduces_vgt_static(name, cases, tmp_path, capsys):
+    """Every case the script holds (every fixed case, or each --case) has vgt's displacements
+    and axial forces: temperatures and length errors are initial strains in OpenSees too, so
+    the rods' forces are not k·elongation."""
+    model_path = strained_model(tmp_path) if name == "strained" else MODELS / f"{name}.toml"
     argv = ["export", str(model_path), "--to", "opensees", "-o", str(tmp_path / "ops.py")]
-    assert main(argv + (["--case", case] if case else [])) == 0
+    for case in cases or ():
+        argv += ["--case", case]
+    assert main(argv) == 0
     assert capsys.readouterr().out.strip() == str(tmp_path / "ops.py")
-    cases = run_opensees(tmp_path / "ops.py")["cases"]
+    got_cases = run_opensees(tmp_path / "ops.py")["cases"]
     model = load_model(model_path)
-    assert list(cases) == ([case] if case else list(model.load_names))
-    for c, got in cases.items():
+    fixed = [c.name for c in model.loads if not c.random]
+    assert list(got_cases) == (list(dict.fromkeys(cases)) if cases else fixed)
+    for c, got in got_cases.items():
         assert main(["static", str(model_path), "--case", c, "--json"]) == 0
         ours = json.loads(capsys.readouterr().out)
         d = np.array([ours["displacements"][n] for n in model.node_ids])
         theirs = np.array([got["displacements"][n] for n in model.node_ids])
-        np.testing.assert_allclose(theirs, d, rtol=0, atol=1e-9 * np.abs(d).max())
+        np.testing.assert_allclose(theirs, d, rtol=0, atol=1e-9 * np.abs(d).max(), err_msg=c)
         N = np.array([ours["axial_forces"][r] for r in model.rod_ids])
+        assert np.abs(N).max() > 1.0, c
         np.testing.assert_allclose([got["axial_forces"][r] for r in model.rod_ids], N,
-                                   rtol=0, atol=1e-9 * np.abs(N).max())
+                                   rtol=0, atol=1e-9 * np.abs(N).max(), err_msg=c)
+
+
+def test_random_cases_are_skipped_with_a_note(tmp_path, capsys):
+    """A model with a random case exports its fixed cases; the random one is named in one
+    note on stderr and in a comment of the script, never in its CASES."""
+    out = tmp_path / "ops.py"
+    assert main(["export", str(MODELS / "mast12.toml"), "--to", "opensees", "-o", str(out),
+                 "--json"]) == 0
+    printed, err = capsys.readouterr()
+    assert err.count("\n") == 1 and err.startswith("vgt: note: ")
+    assert "random load case 'fabrication' not exported" in err
+    assert json.loads(printed)["cases"] == ["tip", "sun"]
+    assert json.loads(printed)["skipped_random"] == ["fabrication"]
+    text = out.read_text()
+    compile(text, str(out), "exec")
+    assert "'tip': {" in text and "'sun': {" in text
+    mentions = [line for line in text.splitlines() if "fabrication" in line]
+    assert mentions and all(line.lstrip().startswith("#") for line in mentions)
+
+
+@pytest.mark.parametrize("case, words", [
+    ("fabrication", "load case 'fabrication' is random"),
+    ("tip+fabrication", "load combination 'tip+fabrication' holds the random case "
+                        "'fabrication'")])
+def test_asking_a_random_case_is_refused(case, words, tmp_path, capsys):
+    out = tmp_path / "ops.py"
+    assert main(["export", str(MODELS / "mast12.toml"), "--to", "opensees", "--case", "tip",
+                 "--case", case, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err, err
+    assert "OpenSees' static analysis has no random loads" in err
+    assert not out.exists()
 
 
 def test_opensees_script_lists_the_links_and_refuses_unknown_ones():
     model = load_model(MODELS / "warren8.toml")
     text = opensees_script(model, "F1", ["b5", "t4"])
-    assert "ACTIVE_LINKS = ['b5', 't4']" in text and "'F1': {'T2': [0.0, -10000.0]}" in text
+    assert "ACTIVE_LINKS = ['b5', 't4']" in text
+    assert "'F1': {\n        'forces': {'T2': [0.0, -10000.0]},\n        'initial_strains': {}," \
+        in text
     compile(text, "ops.py", "exec")
     with pytest.raises(ModelError, match="unknown rod 'zz'"):
         opensees_script(model, None, ["zz"])
@@ -92,6 +160,8 @@ def test_export_at_a_configuration_and_bad_requests(tmp_path, capsys):
     for argv, words in ((["--to", "vtk", "-o", str(tmp_path / "x.txt")], "must end in .vtu"),
                         (["--to", "stl"], "invalid choice"),
                         (["--to", "vtk", "--case", "nope"], "unknown load case 'nope'"),
+                        (["--to", "vtk", "--case", "payload", "--case", "payload+side"],
+                         "--to vtk: one --case at most"),
                         (["--to", "opensees", "--links", "a1,zz"], "unknown rod 'zz'")):
         assert main(["export", fig7, *argv]) == 2
         err = capsys.readouterr().err

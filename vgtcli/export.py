@@ -1,18 +1,20 @@
-"""``vgt export MODEL --to opensees|vtk [--case C] [--links ...] [--output FILE]``.
+"""``vgt export MODEL --to opensees|vtk [--case C ...] [--links ...] [--output FILE]``.
 
 ``opensees``: an OpenSeesPy script that rebuilds the truss and runs its linear statics (every
-load case, or ``--case``), printing displacements and axial forces as ``vgt static --json``
+fixed load case — random ones are skipped with a note —, or each ``--case`` given; a random
+case asked for is refused), printing displacements and axial forces as ``vgt static --json``
 does; ``vtk``: a ``.vtu`` file for ParaView with the rods, their kinds, the chosen links and,
-for a case, the displacements and axial forces (:mod:`vgtcore.export`). ``--configuration``
-places the model at a node-coordinate file's geometry first (e.g. ``vgt direct --json``
-output, or one configuration of a campaign's ``coordinates.csv`` as ``FILE:NAME``).
+for one ``--case``, the displacements and axial forces (:mod:`vgtcore.export`).
+``--configuration`` places the model at a node-coordinate file's geometry first (e.g. ``vgt
+direct --json`` output, or one configuration of a campaign's ``coordinates.csv`` as
+``FILE:NAME``).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from vgtcore.export import EXPORT_FORMATS, export_model
+from vgtcore.export import EXPORT_FORMATS, export_model, opensees_cases
 from vgtcore.model import load_model
 
 from vgtcli.console import add_output_flags, emit_json, link_list
@@ -26,8 +28,10 @@ def register(sub) -> None:
     p = sub.add_parser("export", help="write the model as an OpenSeesPy script or a VTK file")
     p.add_argument("model", help="model file (.toml or .json)")
     p.add_argument("--to", required=True, choices=EXPORT_FORMATS, help="the form to write")
-    p.add_argument("--case", help="load case name or combination such as \"1.2*dead+1.5*wind\" "
-                   "(opensees: default every case; vtk: displacements and axial forces)")
+    p.add_argument("--case", action="append",
+                   help="load case name or combination such as \"1.2*dead+1.5*wind\" "
+                   "(opensees: may be given several times, default every fixed case, random "
+                   "ones skipped; vtk: one, for displacements and axial forces)")
     p.add_argument("--links", help="active link rod ids, comma separated, or a JSON file "
                    "with links (vgt search --json output, summary.json)")
     p.add_argument("--configuration", metavar="FILE[:NAME]",
@@ -61,9 +65,20 @@ def run_export(args) -> None:
         model = _placed(model, args.configuration)
     links = link_list(args.links) if args.links else None
     out = Path(args.output or DEFAULT_NAMES[args.to].format(name=Path(args.model).stem))
-    path = export_model(model, out, args.to, case=args.case, links=links)
+    asked = list(dict.fromkeys(args.case or ()))      # a case given twice is exported once
+    if args.to == "vtk" and len(asked) > 1:
+        raise UsageError(f"--to vtk: one --case at most (got {len(asked)}: {', '.join(asked)})")
+    if args.to == "vtk":
+        case, cases, skipped = (asked[0] if asked else None), asked, ()
+    else:
+        case = asked or None
+        found, skipped = opensees_cases(model, case)
+        cases = list(found)
+    path = export_model(model, out, args.to, case=case, links=links)
     if args.json:
-        emit_json({"to": args.to, "file": str(path), "case": args.case,
-                   "links": list(links or []), "nodes": model.n_nodes, "rods": model.n_rods})
+        emit_json({"to": args.to, "file": str(path),
+                   "case": asked[0] if len(asked) == 1 else None, "cases": cases,
+                   "skipped_random": list(skipped), "links": list(links or []),
+                   "nodes": model.n_nodes, "rods": model.n_rods})
         return
     print(path)

@@ -3,11 +3,18 @@
 * :func:`opensees_script` — a Python script that builds the truss in OpenSeesPy (``Truss``
   elements on ``Elastic`` materials, the supports as ``fix``) and runs the linear statics of
   eq 1 for each load case, then prints the displacements and axial forces as JSON, in the
-  form of ``vgt static --json`` (one entry per case under ``"cases"``). Loads are nodal
-  forces; a case with gravity has its self-weight lumped at the rod ends (half of
+  form of ``vgt static --json`` (one entry per case under ``"cases"``). Forces are nodal
+  loads; a case with gravity has its self-weight lumped at the rod ends (half of
   ``density · A · l · g`` at each end, :meth:`~vgtcore.model.Model.load_vector`), as vgt
-  does. The chosen active links are listed in ``ACTIVE_LINKS`` (OpenSees has no such element:
-  they are trusses like the others).
+  does. Initial strains (temperatures, length errors, :mod:`vgtcore.initial_strain`) are
+  initial strains in OpenSees too: a strained rod's ``Elastic`` material is wrapped in an
+  ``InitStrainMaterial`` of strain ``−e⁰/L`` (OpenSees' stress is ``E (ε + ε₀)``, vgt's force
+  ``N = k (elongation − e⁰)``), so the axial forces are vgt's and not those of an equivalent
+  nodal load; as that material belongs to one case, the script rebuilds the model for each
+  case. Random cases have no place in OpenSees' static analysis: exporting every case skips
+  them (named in a :class:`RandomCasesSkipped` warning and a comment of the script), asking
+  for one, alone or in a combination, is refused. The chosen active links are listed in
+  ``ACTIVE_LINKS`` (OpenSees has no such element: they are trusses like the others).
 * :func:`vtk_mesh` / :func:`write_vtk` — the rods as line cells of a VTK unstructured grid
   (``.vtu``, or legacy ``.vtk``, written by meshio), with cell data ``kind`` (0 rod,
   1 actuator, 2 spring: the position in :data:`~vgtcore.model.ROD_KINDS`), ``component``
@@ -20,6 +27,9 @@
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 
 import meshio
@@ -27,11 +37,15 @@ import numpy as np
 
 from .correction import correct
 from .errors import ModelError
-from .model import DIRECTIONS, ROD_KINDS
+from .model import DIRECTIONS, ROD_KINDS, parse_combination
 from .statics import Statics
 
 #: the forms a model can be exported to
 EXPORT_FORMATS = ("opensees", "vtk")
+
+
+class RandomCasesSkipped(UserWarning):
+    """An OpenSees script of every load case leaves the model's random cases out."""
 
 
 def _links(model, links) -> tuple[str, ...]:
@@ -43,22 +57,67 @@ def _links(model, links) -> tuple[str, ...]:
     return links
 
 
-def _cases(model, case, case_name) -> dict[str, np.ndarray]:
-    """``{name: force vector (n_nodes, dim)}``: every load case of the model when ``case`` is
-    None, else that one (a name, a combination text or ``{case: factor}``)."""
+def opensees_cases(model, case=None, case_name=None) -> tuple[dict, tuple[str, ...]]:
+    """``({name: {case: factor}}, skipped)``: the cases an OpenSees script of ``model`` holds
+    and the random cases it leaves out. ``case`` None: every fixed case (the random ones
+    skipped); else a case name, a combination text or ``{case: factor}`` (shown as
+    ``case_name``), or a list of names and texts. A requested case that is random, or a
+    combination holding one, is a :class:`ModelError`."""
     if case is None:
-        names = model.load_names
-        return {n: model.load_vector(n).reshape(model.n_nodes, model.dim) for n in names}
-    name = case_name or (case if isinstance(case, str) else "+".join(case))
-    return {name: model.case_vector(case).reshape(model.n_nodes, model.dim)}
+        return ({c.name: {c.name: 1.0} for c in model.loads if not c.random},
+                tuple(c.name for c in model.loads if c.random))
+    specs = [case] if isinstance(case, (str, Mapping)) else list(case)
+    out = {}
+    for spec in specs:
+        name = case_name or (spec if isinstance(spec, str) else "+".join(spec))
+        cases = parse_combination(model, spec)
+        _refuse_random(model, name, cases)
+        out[name] = cases
+    return out, ()
+
+
+def _refuse_random(model, name: str, cases: dict) -> None:
+    """A :class:`ModelError` when the combination ``cases`` (shown as ``name``) holds a
+    random case: OpenSees has no random load, and its fixed part alone is not what was asked."""
+    random = [c for c in cases if model.load_case(c).random]
+    if not random:
+        return
+    why = "OpenSees' static analysis has no random loads"
+    if len(cases) == 1 and name in cases:
+        raise ModelError(f"{model.source}: load case {name!r} is random: {why} (vgt static "
+                         f"--case {name} gives its standard deviations)")
+    fixed = [c for c in cases if c not in random]
+    which = ("case " if len(random) == 1 else "cases ") + ", ".join(map(repr, random))
+    if not fixed:
+        raise ModelError(f"{model.source}: load combination {name!r} holds only the random "
+                         f"{which}: {why}")
+    raise ModelError(f"{model.source}: load combination {name!r} holds the random {which}: "
+                     f"{why}, so the combination is refused rather than exported without "
+                     f"{'it' if len(random) == 1 else 'them'} (ask for its fixed part alone)")
+
+
+def _opensees_loads(model, cases: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The nodal forces (n_nodes, dim) — forces and self-weight, without the initial
+    strains' equivalent load — and the initial strains ``−e⁰/L`` (b,) of ``{case: factor}``."""
+    bare = replace(model, loads=tuple(
+        c if c.random else replace(c, temperature=None, length_errors=None)
+        for c in model.loads))
+    forces = bare.load_combination(cases).reshape(model.n_nodes, model.dim)
+    return forces, -model.free_elongations(cases) / model.lengths
 
 
 def opensees_script(model, case=None, links=None, case_name=None) -> str:
-    """The text of an OpenSeesPy script for ``model`` (see the module): every load case, or
-    the one ``case`` (a name, a combination such as ``"1.2*dead+1.5*wind"``, or
-    ``{case: factor}``, shown as ``case_name``); ``links`` listed as the active links."""
+    """The text of an OpenSeesPy script for ``model`` (see the module): every fixed load
+    case (warning :class:`RandomCasesSkipped` when random ones are left out), or ``case`` —
+    a name, a combination such as ``"1.2*dead+1.5*wind"``, or ``{case: factor}``, shown as
+    ``case_name``, or a list of names and combinations; ``links`` listed as the active links."""
     links = _links(model, links)
-    cases = _cases(model, case, case_name)
+    cases, skipped = opensees_cases(model, case, case_name)
+    if skipped:
+        warnings.warn(RandomCasesSkipped(
+            f"{model.source}: {_random_names(skipped)} not exported: OpenSees' static "
+            f"analysis has no random loads (vgt static --case NAME gives a random case's "
+            f"standard deviations)"), stacklevel=2)
     tags = {n: k + 1 for k, n in enumerate(model.node_ids)}
     nodes = "\n".join(f"    {n!r}: ({tags[n]}, {model.coords[k].tolist()!r}),"
                       for k, n in enumerate(model.node_ids))
@@ -68,20 +127,36 @@ def opensees_script(model, case=None, links=None, case_name=None) -> str:
         for i, (r, (a, b)) in enumerate(zip(model.rod_ids, model.rod_nodes)))
     supports = "\n".join(f"    {n!r}: {model.fixed[k].astype(int).tolist()!r},"
                          for k, n in enumerate(model.node_ids) if model.fixed[k].any())
-    loads = "\n".join(
-        f"    {name!r}: {{" + ", ".join(f"{model.node_ids[k]!r}: {F[k].tolist()!r}"
-                                        for k in np.flatnonzero(np.any(F != 0, axis=1))) + "},"
-        for name, F in cases.items())
+    loads = []
+    for name, combination in cases.items():
+        F, strain = _opensees_loads(model, combination)
+        forces = ", ".join(f"{model.node_ids[k]!r}: {F[k].tolist()!r}"
+                           for k in np.flatnonzero(np.any(F != 0, axis=1)))
+        strains = ", ".join(f"{model.rod_ids[i]!r}: {float(strain[i])!r}"
+                            for i in np.flatnonzero(strain))
+        loads.append(f"    {name!r}: {{\n        'forces': {{{forces}}},\n"
+                     f"        'initial_strains': {{{strains}}},\n    }},")
+    note = "" if not skipped else (
+        f"# not exported: the {_random_names(skipped)} (OpenSees' static analysis has no\n"
+        f"# random loads; `vgt static --case NAME` gives a random case's standard deviations)\n")
     return _SCRIPT.format(name=model.name, source=model.source, dim=model.dim, nodes=nodes,
-                          rods=rods, supports=supports, loads=loads, links=list(links),
-                          axes=DIRECTIONS[:model.dim])
+                          rods=rods, supports=supports, loads="\n".join(loads), note=note,
+                          links=list(links), axes=DIRECTIONS[:model.dim])
+
+
+def _random_names(names) -> str:
+    """"random load case 'a'" or "random load cases 'a', 'b'"."""
+    return ("random load case " if len(names) == 1 else "random load cases ") + \
+        ", ".join(map(repr, names))
 
 
 _SCRIPT = '''"""OpenSeesPy model of {name!r} (written by `vgt export` from {source}).
 
 Linear statics of every case in CASES; prints {{"cases": {{case: {{"displacements": {{node:
-[..]}}, "axial_forces": {{rod: N}}}}}}}} as JSON, the form of `vgt static --json`. SI units:
-m, N, Pa, m^2. Self-weight is lumped at the rod ends as nodal forces.
+[..]}}, "axial_forces": {{rod: N}}}}}}}} as JSON on stdout, the form of `vgt static --json`
+(OpenSees' own messages go to stderr). SI units: m, N, Pa, m^2. Self-weight is lumped at the
+rod ends as nodal forces. Temperatures and length errors are initial strains: the rod's
+Elastic material wrapped in an InitStrainMaterial, so the model is rebuilt for each case.
 """
 
 import json
@@ -103,14 +178,18 @@ SUPPORTS = {{
 }}
 #: the active links chosen by vgt (trusses here like every other rod)
 ACTIVE_LINKS = {links!r}
-#: load case: {{node id: nodal force (N)}}
+{note}#: load case: {{"forces": {{node id: nodal force (N)}}, "initial_strains": {{rod id: strain}}}}
+#: (initial strain -e0/L of a rod whose free elongation is e0: a rod heated by dT has
+#: -alpha dT, a rod made dL too long -dL/L; the axial force is E A (strain + initial strain))
 CASES = {{
 {loads}
 }}
 
 
-def build():
-    """The truss: nodes, supports, one Elastic material per modulus, Truss elements."""
+def build(case):
+    """The truss of one case: nodes, supports, one Elastic material per modulus, Truss
+    elements; a rod the case strains gets its Elastic material wrapped in an
+    InitStrainMaterial of its own."""
     ops.wipe()
     ops.model("basic", "-ndm", DIM, "-ndf", DIM)
     for tag, xyz in NODES.values():
@@ -122,15 +201,21 @@ def build():
         if E not in materials:
             materials[E] = len(materials) + 1
             ops.uniaxialMaterial("Elastic", materials[E], E)
-        ops.element("Truss", tag, NODES[a][0], NODES[b][0], A, materials[E])
+    strains = CASES[case]["initial_strains"]
+    for rod, (tag, a, b, E, A) in RODS.items():
+        material = materials[E]
+        if rod in strains:
+            material = len(materials) + tag
+            ops.uniaxialMaterial("InitStrainMaterial", material, materials[E], strains[rod])
+        ops.element("Truss", tag, NODES[a][0], NODES[b][0], A, material)
 
 
 def solve(case):
     """Linear static analysis of one case: displacements and axial forces."""
-    build()
+    build(case)
     ops.timeSeries("Linear", 1)
     ops.pattern("Plain", 1, 1)
-    for node, force in CASES[case].items():
+    for node, force in CASES[case]["forces"].items():
         ops.load(NODES[node][0], *force)
     ops.constraints("Plain")
     ops.numberer("RCM")
@@ -196,7 +281,8 @@ def write_vtk(model, path, case=None, links=None) -> Path:
 
 
 def export_model(model, path, to: str, case=None, links=None, case_name=None) -> Path:
-    """Write ``model`` to ``path`` as ``to`` = ``"opensees"`` (a script) or ``"vtk"``."""
+    """Write ``model`` to ``path`` as ``to`` = ``"opensees"`` (a script; ``case`` as
+    :func:`opensees_script` takes it) or ``"vtk"`` (one ``case`` or none)."""
     if to not in EXPORT_FORMATS:
         raise ModelError(f"unknown export form {to!r} (use {', '.join(EXPORT_FORMATS)})")
     if to == "vtk":
