@@ -13,7 +13,7 @@ import pytest
 from placement import build_study, run_study
 from vgtcli import main
 from vgtcore import ModelError, Statics, correct, load_model, model_to_dict
-from vgtcore.examples import tower3d
+from vgtexamples.models import tower3d
 from vgtcore.export import opensees_script
 from vgtcore.model import ROD_KINDS
 
