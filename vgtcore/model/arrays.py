@@ -11,7 +11,8 @@ from .units import SI
 
 
 def model_from_arrays(coords, rod_nodes, E, A, *, fixed=None, loads=None, kind=None,
-                      component=None, stiffness=1.0, density=0.0, alpha=None, node_ids=None,
+                      component=None, stiffness=1.0, density=0.0, alpha=None, fy=None,
+                      I=None, radius=None, buckling_k=None, node_ids=None,  # noqa: E741
                       rod_ids=None, name="generated", source=None, units=SI) -> Model:
     """Build a validated :class:`Model` straight from arrays (generated models, no file).
 
@@ -19,6 +20,9 @@ def model_from_arrays(coords, rod_nodes, E, A, *, fixed=None, loads=None, kind=N
     ``density`` scalars or (b,); ``fixed`` (n, dim) bool; ``loads`` ``{name: forces (n, dim)}``;
     ``kind``/``component`` sequences of length b; ``alpha``: thermal expansion (1/K), a scalar
     or (b,), None for none; ``units`` a :class:`~vgtcore.model.units.Units` (SI by default).
+    The member data of the sign-off checks (:mod:`vgtcore.model.members`), each a scalar or
+    (b,), finite and positive, None for none: ``fy`` (force/length²), ``I`` (length⁴) or
+    ``radius`` (length, ``I = A · radius²``; not both) and ``buckling_k`` (K, 1 when None).
     Validation is vectorized over all rods and
     skips what holds by construction: generated ids (made only when first read) and kinds; a
     scalar property is checked once.
@@ -61,11 +65,14 @@ def model_from_arrays(coords, rod_nodes, E, A, *, fixed=None, loads=None, kind=N
         alpha = np.broadcast_to(np.asarray(alpha, dtype=float), (b,)).copy()
         if not np.isfinite(alpha).all():
             v.fail(f"rod {rod_ids[int(np.argmax(~np.isfinite(alpha)))]!r}", "alpha must be finite")
+    members = _members(v, per_rod["A"], rod_ids, fy=fy, I=I, radius=radius,
+                       buckling_k=buckling_k)
     return Model(name=name, dim=dim, node_ids=node_ids, coords=coords, rod_ids=rod_ids,
                  rod_nodes=rod_nodes, E=per_rod["E"], A=per_rod["A"], kind=kind,
                  stiffness=per_rod["stiffness"], component=component,
                  density=per_rod["density"], min_length=nan, max_length=nan.copy(),
-                 fixed=fixed, loads=cases, source=source, alpha=alpha, units=units)
+                 fixed=fixed, loads=cases, source=source, alpha=alpha, units=units,
+                 **members)
 
 
 def _given_ids(ids, prefix: str, count: int):
@@ -95,3 +102,30 @@ def _per_rod(v: Checker, key: str, value, b: int, rod_ids) -> np.ndarray:
         rule = "must not be negative" if key == "density" else "must be positive"
         v.fail(f"rod {rod_ids[first]!r}", f"{key} {rule}")
     return arr
+
+
+def _members(v: Checker, A: np.ndarray, rod_ids, **given) -> dict:
+    """``{"fy", "I", "buckling_k"}`` of the member keys given (scalars or (b,), None: not
+    given), each finite and positive; ``radius`` becomes ``I = A · radius²``."""
+    b = A.size
+    out = {}
+    for key, value in given.items():
+        if value is None:
+            out[key] = None
+            continue
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (b,)).copy()
+        wrong = ~(np.isfinite(arr) & (arr > 0))
+        if wrong.any():
+            v.fail(f"rod {rod_ids[int(np.argmax(wrong))]!r}", f"{key} must be finite and positive")
+        out[key] = arr
+    radius = out.pop("radius")
+    if radius is not None:
+        if out["I"] is not None:
+            v.fail("", "give I or radius, not both (I = A · radius²)")
+        with np.errstate(over="ignore", under="ignore"):
+            out["I"] = A * radius * radius
+        wrong = ~(np.isfinite(out["I"]) & (out["I"] > 0))
+        if wrong.any():
+            v.fail(f"rod {rod_ids[int(np.argmax(wrong))]!r}", "I = A · radius² is not a "
+                   "positive finite number")
+    return out

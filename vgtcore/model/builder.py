@@ -32,8 +32,9 @@ class ModelBuilder:
     returns the validated :class:`~vgtcore.model.types.Model`.
 
     ``E``, ``A``, ``density`` and ``stiffness`` given here are the ``[defaults]`` of the
-    model (rods that give none take them). Each ``add_*`` method returns the builder, so
-    calls can be chained.
+    model (rods that give none take them), as are the member keys of the sign-off checks,
+    ``fy``, ``I`` or ``radius`` and ``buckling_k`` (:mod:`vgtcore.model.members`). Each
+    ``add_*`` method returns the builder, so calls can be chained.
     """
 
     def __init__(self, name: str, dim: int = 2, description: str = "", **defaults):
@@ -62,7 +63,8 @@ class ModelBuilder:
                 **properties) -> "ModelBuilder":
         """Rod ``rod_id`` from ``node_a`` to ``node_b``; ``kind`` ``"rod"``, ``"actuator"`` or
         ``"spring"``; ``properties``: any of ``E``, ``A``, ``stiffness``, ``component``,
-        ``density``, ``min_length``, ``max_length`` (the keys of a ``[[rods]]`` entry)."""
+        ``density``, ``min_length``, ``max_length``, ``max_force``, ``max_stroke``, ``fy``,
+        ``I`` or ``radius``, ``buckling_k`` (the keys of a ``[[rods]]`` entry)."""
         rod = {"id": rod_id, "nodes": [node_a, node_b], "kind": kind}
         rod.update({k: _number(v) if k != "component" else v for k, v in properties.items()})
         self._data["rods"].append(rod)

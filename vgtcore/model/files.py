@@ -9,10 +9,12 @@ A file holds (TOML shown; JSON takes the same keys)::
     name = "warren-8"
     dim = 2
     [defaults]            # E, A, density, stiffness, max_force, max_stroke for rods
-                          # that give none
+                          # that give none; fy, I or radius, buckling_k (also per rod
+                          # or group: {rod or group: value, default: value})
     [nodes]               # id = [x, y(, z)]
     [[rods]]              # id, nodes, E, A, kind, stiffness, component, density,
-                          # min_length, max_length, max_force, max_stroke
+                          # min_length, max_length, max_force, max_stroke,
+                          # fy, I or radius, buckling_k
     [supports]            # node = ["x", "y"]
     [groups]              # name = [rod ids or earlier groups]
     [[loads]]             # name, forces = {node = [..]}, gravity = [..] (self-weight),
@@ -38,6 +40,7 @@ import tomli_w
 
 from ..errors import ModelError
 from ..validation import Checker, brief, check_rod_lengths, read_text
+from .members import MEMBER_KEYS, read_members
 from .rod_values import read_groups, read_rod_values, write_rod_values
 from .types import DIRECTIONS, LOAD_KINDS, ROD_KINDS, LoadCase, Model, PrecisionPoint
 from .units import SI, UNIT_KEYS, UNIT_NAME, Units
@@ -45,9 +48,10 @@ from .units import SI, UNIT_KEYS, UNIT_NAME, Units
 #: the keys of a model file (``$schema``: where an editor finds the JSON Schema; ignored)
 _TOP_KEYS = {"$schema", "name", "dim", "description", "defaults", "nodes", "rods", "supports",
              "loads", "precision_points", "units", "groups"}
-_DEFAULT_KEYS = {"E", "A", "density", "stiffness", "alpha", "max_force", "max_stroke"}
+_DEFAULT_KEYS = {"E", "A", "density", "stiffness", "alpha", "max_force", "max_stroke",
+                 *MEMBER_KEYS}
 _ROD_KEYS = {"id", "nodes", "E", "A", "kind", "stiffness", "component", "density",
-             "min_length", "max_length", "alpha", "max_force", "max_stroke"}
+             "min_length", "max_length", "alpha", "max_force", "max_stroke", *MEMBER_KEYS}
 #: per-rod numbers that may be absent (NaN: no bound, no limit, not given)
 _OPTIONAL = {"min_length", "max_length", "max_force", "max_stroke", "alpha"}
 _LOAD_KEYS = {"name", "kind", "forces", "gravity", "temperature", "length_errors"}
@@ -111,6 +115,7 @@ def model_from_dict(data: dict, source: str = "<model>") -> Model:
                                                    coords)
     fixed = _supports(v, data.get("supports", {}), index, dim)
     groups = read_groups(v, data.get("groups", {}), rod_ids)
+    members = read_members(v, data["rods"], defaults, rod_ids, groups, cols["A"])
     rods = _RodTables(rod_ids, groups, cols["alpha"])
     loads = _loads(v, data.get("loads", []), index, dim, cols["density"], rods)
     points = _precision_points(v, data.get("precision_points", []), index, fixed)
@@ -125,7 +130,7 @@ def model_from_dict(data: dict, source: str = "<model>") -> Model:
         min_length=cols["min_length"], max_length=cols["max_length"], fixed=fixed,
         loads=loads, precision_points=points, source=source, description=description,
         units=units, alpha=cols["alpha"], groups=groups,
-        max_force=cols["max_force"], max_stroke=cols["max_stroke"],
+        max_force=cols["max_force"], max_stroke=cols["max_stroke"], **members,
     )
 
 
@@ -341,7 +346,8 @@ def model_to_dict(model: Model) -> dict:
             rod["component"] = model.component[i]
         if model.density[i] > 0:
             rod["density"] = float(model.density[i])
-        for key in ("min_length", "max_length", "max_force", "max_stroke"):
+        for key in ("min_length", "max_length", "max_force", "max_stroke", "fy", "I",
+                    "buckling_k"):
             values = getattr(model, key)
             value = None if values is None else nan_free(values[i])
             if value is not None:

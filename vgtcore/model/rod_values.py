@@ -8,7 +8,8 @@ rods and other groups declared before it. A group's name may not be a rod id or 
 A per-rod table is a number (every rod) or a table whose keys are rod ids and group names,
 and optionally ``default`` (every rod not named otherwise). A rod that two named keys reach
 (a rod and a group holding it, two overlapping groups) is refused, so that no value depends
-on the order of the keys. Rods not reached get 0.
+on the order of the keys. Rods not reached get 0 (a load case's table) or the given fill
+(the member keys of ``[defaults]``, :mod:`vgtcore.model.members`: NaN, not given).
 """
 
 from __future__ import annotations
@@ -45,21 +46,25 @@ def read_groups(v: Checker, spec, rod_ids: tuple) -> dict[str, np.ndarray]:
 
 
 def read_rod_values(v: Checker, spec, where: str, name: str, rod_ids: tuple, groups: dict,
-                    nonnegative: bool = False) -> np.ndarray:
-    """The per-rod values (b,) of the table ``name`` of item ``where`` (module docstring)."""
+                    nonnegative: bool = False, positive: bool = False,
+                    fill: float = 0.0) -> np.ndarray:
+    """The per-rod values (b,) of the table ``name`` of item ``where`` (module docstring):
+    each value finite (not negative, or positive, when asked), ``fill`` for the rods it
+    does not reach."""
     b = len(rod_ids)
+    signs = {"nonnegative": nonnegative, "positive": positive}
     if not isinstance(spec, dict):
-        value = v.item_number(spec, where, name, nonnegative=nonnegative)
+        value = v.item_number(spec, where, name, **signs)
         return np.full(b, value)
     if not spec:
         v.fail(where, f"{name} must name at least one rod or group")
     index = {r: i for i, r in enumerate(rod_ids)}
-    out = np.zeros(b)
+    out = np.full(b, fill)
     reached_by: dict[int, str] = {}
     for key, raw in spec.items():
         if key == DEFAULT_KEY and key not in index:
             continue
-        value = v.item_number(raw, where, f"{name} of {key!r}", nonnegative=nonnegative)
+        value = v.item_number(raw, where, f"{name} of {key!r}", **signs)
         if key in index:
             rods = np.array([index[key]])
         elif key in groups:
@@ -73,8 +78,7 @@ def read_rod_values(v: Checker, spec, where: str, name: str, rod_ids: tuple, gro
             reached_by[r] = key
         out[rods] = value
     if DEFAULT_KEY in spec and DEFAULT_KEY not in index:
-        value = v.item_number(spec[DEFAULT_KEY], where, f"{name} of 'default'",
-                              nonnegative=nonnegative)
+        value = v.item_number(spec[DEFAULT_KEY], where, f"{name} of 'default'", **signs)
         rest = np.setdiff1d(np.arange(b), np.fromiter(reached_by, dtype=np.intp, count=len(reached_by)))
         out[rest] = value
     return out

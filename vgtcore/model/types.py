@@ -115,6 +115,11 @@ class Model:
     ``fixed`` (n_nodes, dim) marks supported directions. ``max_force`` (N, a bound on the
     link force |f| of eq 25) and ``max_stroke`` (m, a bound on |e|, e = f l / (E A)) per rod,
     NaN where a rod has no limit, None when the model gives none (:mod:`vgtcore.correction.limits`).
+    The member data of the sign-off checks (:mod:`vgtcore.member_checks`,
+    :mod:`vgtcore.model.members`), per rod, None when the model gives none: ``fy`` the yield
+    stress (force/length², NaN: not given), ``I`` the second moment of area (length⁴, NaN:
+    not given; a ``radius`` r of gyration gives ``I = A r²``), ``buckling_k`` the
+    effective-length factor K of the Euler load (1 where not given).
     """
 
     name: str
@@ -141,6 +146,9 @@ class Model:
     groups: dict = field(default_factory=dict)
     max_force: np.ndarray | None = None
     max_stroke: np.ndarray | None = None
+    fy: np.ndarray | None = None
+    I: np.ndarray | None = None  # noqa: E741 (the second moment of area, as E and A are named)
+    buckling_k: np.ndarray | None = None
 
     @cached_property
     def _node_index(self) -> dict:

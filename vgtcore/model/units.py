@@ -2,7 +2,8 @@
 
 vgt never converts a number: a model's values must be in one consistent system (E in
 force/length², A in length², loads in force, coordinates in length, density in mass per
-length³ with gravity in length/s² such that density · A · length · g is a force). The
+length³ with gravity in length/s² such that density · A · length · g is a force; a yield
+stress ``fy`` in force/length², a second moment of area ``I`` in length⁴). The
 declared units only name what the numbers are, in every table column, plot axis and text
 output. The default is SI: metres and newtons, so energies are joules.
 
@@ -34,6 +35,11 @@ class Units:
     def energy(self) -> str:
         """The unit of an energy (force · length): ``J`` for newtons and metres."""
         return "J" if self.is_si else f"{self.force}·{self.length}"
+
+    @property
+    def stress(self) -> str:
+        """The unit of a stress (force / length²): ``Pa`` for newtons and metres."""
+        return "Pa" if self.is_si else f"{self.force}/{self.length}²"
 
     @property
     def is_si(self) -> bool:
