@@ -12,17 +12,19 @@ case's free elongations ``e⁰`` plus the strokes, ``K δ* = F + H_S f`` (``f = 
 
     N*_j = N_j + k_j h_jᵀ U f − f_j
 
-— its passive force ``N_j`` (eq 1 without the links) plus the correction force: the pair
-``f_j`` that pushes the link's ends apart (the unit pair ``v_j = h_j`` of eq 19) is the
-link's own push, so the link carries ``−f_j`` of it, less what the structure, moved by
-``U f`` (eq 20), gives back, ``k_j h_jᵀ U f``. The actuator carries ``N*_j``, not ``f_j``:
-in a statically determinate truss a stroke strains nothing (``k_j h_jᵀ U f = f_j``) and
-``N*_j = N_j`` whatever ``f_j`` is. The other rods carry ``N*_i = N_i + k_i h_iᵀ U f``.
+— its passive force ``N_j`` (eq 1 without the links) plus the correction force
+``k_j h_jᵀ U f − f_j``: the stroke is the pair ``f_j`` pushing the link's ends apart (the unit
+pair ``v_j = h_j`` of eq 19), which the link itself pushes with, so it takes ``−f_j``, and
+the structure, moved by ``U f`` (eq 20), stretches it back by ``k_j h_jᵀ U f``. The actuator
+carries ``N*_j``, not ``f_j``: in a statically determinate truss a stroke strains nothing
+(``k_j h_jᵀ U f = f_j``) and ``N*_j = N_j`` whatever ``f_j`` is. The other rods carry
+``N*_i = N_i + k_i h_iᵀ U f``. ``tests/test_member_checks.py`` checks both forms, and the
+corrected state against OpenSees with the strokes as initial strains.
 
 **Reactions.** ``R = K δ − F`` at the supported DOFs (the residual of eq 1 there,
 :meth:`~vgtcore.statics.Statics.reactions`), after the correction ``R* = K δ* − F − H_S f``.
-The whole truss is in equilibrium, ``Σ R + Σ F = 0`` per direction (:attr:`MemberChecks.
-imbalance` is what round-off leaves of it). The links' pairs are self-equilibrated, so
+The whole truss is in equilibrium, ``Σ R + Σ F = 0`` per direction
+(:attr:`MemberChecks.imbalance` is what round-off leaves of it). The links' pairs are self-equilibrated, so
 ``Σ R* = Σ R``, but on redundant supports a correction moves load from one support to
 another.
 
