@@ -32,7 +32,8 @@ K1, K2 = E * A1 / 1.0, E * A2 / math.sqrt(2.0)
 def three_bar(down=True, rods=None, defaults=None):
     """Supports A (−1, 1), B (0, 1), C (1, 1), pinned; node D (0, 0) loaded by P down (or up).
     Symmetry keeps D on the y axis; with D's displacement v and a free elongation e of BD,
-    N_BD = K1 (−v − e), N_AD = N_CD = K2 (−v) / √2, and D's equilibrium N_BD + √2 N_AD = ±P."""
+    N_BD = K1 (−v − e), N_AD = N_CD = K2 (−v) / √2, and D's equilibrium
+    N_BD + √2 N_AD = ±P."""
     return model_from_dict({
         "dim": 2, "defaults": {"E": E, "A": A2, **(defaults or {})},
         "nodes": {"A": [-1.0, 1.0], "B": [0.0, 1.0], "C": [1.0, 1.0], "D": [0.0, 0.0]},
@@ -243,6 +244,8 @@ def test_the_corrected_state_equals_opensees_with_the_strokes_as_initial_strains
     close(checks.axial_forces_after, after["N"], 1e-9)
     close(checks.reactions_after, after["R"], 1e-9)
     close(checks.link_loads, np.array(after["N"])[S], 1e-9)
+    # the energy optimum takes the links back to their lengths: N*_j = −f_j − k_j e⁰_j
+    close(checks.link_loads, -res.forces - statics.k[S] * e0[S], 1e-9)
     # the correction strains the tower: its links' loads are not their passive ones
     change = np.abs(checks.link_loads - checks.axial_forces[S])
     assert change.min() > 1e-3 * np.abs(checks.axial_forces).max()

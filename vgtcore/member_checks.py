@@ -18,15 +18,17 @@ pair ``v_j = h_j`` of eq 19), which the link itself pushes with, so it takes ``�
 the structure, moved by ``U f`` (eq 20), stretches it back by ``k_j h_jᵀ U f``. The actuator
 carries ``N*_j``, not ``f_j``: in a statically determinate truss a stroke strains nothing
 (``k_j h_jᵀ U f = f_j``) and ``N*_j = N_j`` whatever ``f_j`` is. The other rods carry
-``N*_i = N_i + k_i h_iᵀ U f``. ``tests/test_member_checks.py`` checks both forms, and the
+``N*_i = N_i + k_i h_iᵀ U f``. At the optimum of the energy objective (eq 25,
+``Uᵀ K δ* = H_Sᵀ δ* = 0``) the links end at their original lengths, so there
+``N*_j = −f_j − k_j e⁰_j``. ``tests/test_member_checks.py`` checks these forms, and the
 corrected state against OpenSees with the strokes as initial strains.
 
 **Reactions.** ``R = K δ − F`` at the supported DOFs (the residual of eq 1 there,
 :meth:`~vgtcore.statics.Statics.reactions`), after the correction ``R* = K δ* − F − H_S f``.
 The whole truss is in equilibrium, ``Σ R + Σ F = 0`` per direction
-(:attr:`MemberChecks.imbalance` is what round-off leaves of it). The links' pairs are self-equilibrated, so
-``Σ R* = Σ R``, but on redundant supports a correction moves load from one support to
-another.
+(:attr:`MemberChecks.imbalance` is what round-off leaves of it). The links' pairs are
+self-equilibrated, so ``Σ R* = Σ R``, but on redundant supports a correction moves load
+from one support to another.
 
 **Utilization** of rod i: ``max(|σ_i| / fy_i, max(−N_i, 0) / N_cr,i)``, the stress
 ``σ = N / A`` against the yield stress and, in compression only, the axial force against the
