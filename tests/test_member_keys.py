@@ -42,6 +42,13 @@ def test_a_model_without_the_keys_has_none():
     assert "fy" not in model_to_dict(model)["rods"][0]
 
 
+def test_the_bundled_mast_has_the_yield_stress_and_radius_its_readme_claims():
+    mast = load_model(MODELS / "mast6.toml")
+    np.testing.assert_array_equal(mast.fy, np.full(mast.n_rods, 2.4e5))
+    np.testing.assert_allclose(mast.I, mast.A * 0.012 ** 2, rtol=1e-15)
+    assert mast.buckling_k is None
+
+
 def test_defaults_groups_and_rods_resolve_in_that_order():
     data = with_keys(
         defaults={"fy": {"chords": 3.55e8, "default": 2.35e8}, "radius": {"chords": 0.01},

@@ -13,7 +13,9 @@ Run from anywhere: ``python studies/models/make_mast6.py`` (rewrites the file be
 * The base corners are pinned (x, y, z).
 * Units: metres and kilonewtons (``units = { length = "m", force = "kN" }``), so E is in
   kN/m², density in t/m³ (t · m/s² = kN) and energies in kN·m. Aluminium: E = 7e7 kN/m²,
-  density 2.7 t/m³; rods A = 3 cm², actuators 6 cm².
+  density 2.7 t/m³; rods A = 3 cm², actuators 6 cm². For the sign-off checks of ``vgt static``
+  and ``vgt correct``: yield stress fy = 2.4e5 kN/m² (240 MPa, 6061-T6) and radius of
+  gyration 12 mm for every rod (a 36 mm × 2.7 mm tube has 2.8 cm² and 11.8 mm).
 * Loads: 1 kN on each top corner along x (``tip_x``), along y (``tip_y``), tangential
   (``tip_torsion``, 3 × 0.462 kN·m about z), and the self-weight (``self_weight``).
 * The precision point is the tip corner ``n6a``.
@@ -29,6 +31,7 @@ HERE = Path(__file__).resolve().parent
 BAYS, BAY, SIDE = 6, 1.0, 0.8           # m
 STROKE = 0.05                           # actuators: (1 -+ STROKE) * BAY
 E, DENSITY, A_ROD, A_ACT = 7.0e7, 2.7, 3.0e-4, 6.0e-4
+FY, RADIUS = 2.4e5, 0.012               # kN/m², m
 CORNERS = "abc"
 
 
@@ -85,7 +88,8 @@ def model_text() -> str:
         'longerons (L1a, L1b); metres and kilonewtons."',
         'units = { length = "m", force = "kN" }', "",
         "rods = [", ",\n".join(f"  {inline(r)}" for r in rods()), "]", "",
-        "[defaults]", f"E = {E!r}", f"A = {A_ROD!r}", f"density = {DENSITY!r}", "",
+        "[defaults]", f"E = {E!r}", f"A = {A_ROD!r}", f"density = {DENSITY!r}",
+        f"fy = {FY!r}", f"radius = {RADIUS!r}", "",
         "[nodes]",
     ]
     for level in range(BAYS + 1):
