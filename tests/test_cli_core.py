@@ -82,3 +82,115 @@ def test_bad_requests_exit_2_with_one_line(capsys, argv, words):
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and words in err
+
+
+# -- the sign-off: reactions, rod forces after the correction, utilization -----------------
+
+#: the three-bar truss: supports A, B, C pinned 1 m above D, which carries P down; BD (1 m,
+#: 2 cm²) at yield under the load, AD and CD (√2 m, 1 cm²) with a radius of gyration
+E, P = 2.0e11, 1.0e4
+K1, K2 = E * 2e-4, E * 1e-4 / np.sqrt(2.0)
+N_BD, N_SIDE = P * K1 / (K1 + K2), P * K2 / (np.sqrt(2.0) * (K1 + K2))
+THREE_BAR = f"""
+dim = 2
+defaults = {{ E = {E!r}, A = 1e-4, radius = 0.004 }}
+nodes = {{ A = [-1.0, 1.0], B = [0.0, 1.0], C = [1.0, 1.0], D = [0.0, 0.0] }}
+rods = [{{ id = "AD", nodes = ["A", "D"] }},
+        {{ id = "BD", nodes = ["B", "D"], A = 2e-4, fy = {float(N_BD / 2e-4)!r} }},
+        {{ id = "CD", nodes = ["C", "D"] }}]
+supports = {{ A = ["x", "y"], B = ["x", "y"], C = ["x", "y"] }}
+loads = [{{ name = "P", forces = {{ D = [0.0, {-P!r}] }} }}]
+"""
+
+
+def test_static_and_correct_sign_off_the_three_bar_truss_by_hand(capsys, tmp_path):
+    """Reactions by the joints A, B, C; BD exactly at yield; AD and CD in tension (no
+    buckling, no fy); the energy correction by BD puts D back, so BD carries all of P."""
+    path = tmp_path / "three.toml"
+    path.write_text(THREE_BAR, encoding="utf-8")
+    code, out, _ = run(capsys, "static", str(path), "--case", "P", "--json")
+    data = json.loads(out)
+    s = N_SIDE / np.sqrt(2.0)
+    assert code == 0
+    np.testing.assert_allclose([data["reactions"][n][d] for n, d in
+                                (("A", "x"), ("A", "y"), ("B", "x"), ("B", "y"), ("C", "x"),
+                                 ("C", "y"))], [-s, s, 0.0, N_BD, s, s], rtol=1e-12, atol=1e-12 * P)
+    check = data["reaction_check"]
+    assert check["applied"] == {"x": 0.0, "y": -P}
+    assert abs(check["imbalance"]["y"]) <= 1e-12 * P
+    np.testing.assert_allclose(check["reactions"]["y"], P, rtol=1e-12)
+    assert data["stresses"]["BD"] == pytest.approx(N_BD / 2e-4, rel=1e-12)
+    assert list(data["utilization"]) == ["BD", "AD", "CD"]
+    assert data["utilization"]["BD"] == pytest.approx(1.0, rel=1e-12)
+    assert data["utilization"]["AD"] == 0.0                     # in tension, no fy
+    assert data["utilization_omitted"] == ("no yield check for the 2 rods without fy (AD, "
+                                           "CD)")
+    code, out, _ = run(capsys, "correct", str(path), "--case", "P", "--links", "BD", "--json")
+    data = json.loads(out)
+    assert code == 0
+    assert data["forces"]["BD"] == pytest.approx(-P, rel=1e-12)
+    assert data["link_loads"]["BD"] == pytest.approx(P, rel=1e-12)      # not f
+    assert data["axial_forces"]["BD"] == pytest.approx(N_BD, rel=1e-12)
+    assert abs(data["axial_forces_after"]["AD"]) <= 1e-12 * P
+    assert data["reactions"]["B"]["y"] == pytest.approx(N_BD, rel=1e-12)
+    assert data["reactions_after"]["B"]["y"] == pytest.approx(P, rel=1e-12)
+    assert abs(data["reactions_after"]["A"]["y"]) <= 1e-12 * P
+    assert data["utilization"]["BD"] == pytest.approx(P / N_BD, rel=1e-12)
+    code, out, _ = run(capsys, "correct", str(path), "--case", "P", "--links", "BD")
+    lines = out.splitlines()
+    assert code == 0
+    first = lines.index("utilization after the correction = max(|σ|/fy, −N/N_cr), the 3 most "
+                        "utilized of 3 rods:")
+    assert lines[first + 2].split()[0] == "BD" and lines[first + 2].endswith("yield")
+    assert any(line.startswith("equilibrium: Σ reactions + Σ loads = x ") for line in lines)
+    assert lines[-1] == "utilization omitted: no yield check for the 2 rods without fy (AD, CD)"
+
+
+def test_a_model_without_the_sign_off_keys_gives_its_outputs_and_the_new_keys(capsys):
+    """warren8 has no fy, I or radius: every key of before holds the library's numbers, the
+    new keys come beside them with the note, and the tables only grow at their ends."""
+    _, out, _ = run(capsys, "static", WARREN, "--case", "F1", "--json")
+    data = json.loads(out)
+    assert set(data) == {"case", "displacements", "axial_forces", "reactions",
+                         "reaction_check", "stresses", "utilization_omitted"}
+    assert data["utilization_omitted"] == ("no yield check: no rod has fy; no buckling check: "
+                                           "no rod has I or radius")
+    model = load_model(WARREN)
+    statics = Statics(model)
+    delta = statics.displacements("F1")
+    R = statics.reactions(delta, model.case_vector("F1")).reshape(-1, 2)
+    assert data["reactions"] == {"B0": {"x": R[0, 0], "y": R[0, 1]}, "B8": {"y": R[8, 1]}}
+    _, out, _ = run(capsys, "correct", WARREN, "--case", "F1+F2", "--links", "b5,t4", "--json")
+    corrected = json.loads(out)
+    ref = correct(statics, "F1+F2", ["b5", "t4"])
+    assert corrected["forces"] == dict(zip(ref.links, ref.forces.tolist()))
+    assert set(corrected) - {"bounds", "beta_unbounded", "active_bounds"} == {
+        "case", "objective", "links", "forces", "strokes", "energy_before", "energy_after",
+        "beta", "points_before", "points_after", "axial_forces", "axial_forces_after",
+        "link_loads", "reactions", "reactions_after", "reaction_check", "stresses",
+        "utilization_omitted"}
+    _, out, _ = run(capsys, "static", WARREN, "--case", "F1+F2", "--json")
+    assert corrected["axial_forces"] == json.loads(out)["axial_forces"]
+    _, table, _ = run(capsys, "static", WARREN, "--case", "F1")
+    lines = table.splitlines()
+    assert lines[2 + model.n_nodes + 1 + model.n_rods] == "reactions (N)" + " " * 17 + \
+        f"{'Rx':>16}{'Ry':>16}"
+    assert lines[-1].startswith("utilization omitted: no yield check: no rod has fy")
+
+
+def test_random_cases_keep_their_outputs_without_the_sign_off(capsys):
+    mast = str(MODELS / "mast12.toml")
+    _, out, _ = run(capsys, "static", mast, "--case", "fabrication", "--json")
+    assert set(json.loads(out)) == {"case", "random", "displacement_std", "axial_force_std"}
+    _, out, _ = run(capsys, "correct", mast, "--case", "fabrication", "--links", "r7,r47",
+                    "--samples", "10", "--json")
+    assert "reactions" not in json.loads(out) and "utilization" not in json.loads(out)
+
+
+def test_bad_sign_off_keys_exit_2_with_one_line(capsys, tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(THREE_BAR.replace('fy = ', 'I = 1e-9, radius = 0.01, fy = '),
+                    encoding="utf-8")
+    code, out, err = run(capsys, "static", str(path), "--case", "P")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert f"{path}: rod 'BD': give I or radius, not both" in err

@@ -48,6 +48,13 @@ def test_cli_page_examples_run(tmp_path, monkeypatch, capsys):
     assert len(lines) >= 15
     outputs = [run_line(line, capsys) for line in lines]
     assert "out of reach: the assembly stops at a1 = " in outputs[-2][2]
+    # the sign-off excerpt the page shows is the output of the command before it
+    page = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    excerpt = re.search(r"^<!-- sign-off output -->\n```text\n(.*?)^```", page,
+                        flags=re.S | re.M).group(1).splitlines()
+    signoff = outputs[lines.index("vgt correct studies/models/mast6.toml --case tip_x "
+                                  "--links L2a,D3b")][1].splitlines()
+    assert set(excerpt) <= set(signoff)
     assert "is out of reach: along the straight line" in outputs[-1][2]
     for name in ("vgt4.vtu", "warren8_opensees.py", "fig7_a1_09.vtu", "model.schema.json",
                  "fig4_export/best_u2.vtu", "fig4_export/best_u2_opensees.py",

@@ -1,7 +1,8 @@
 """``vgt check``, ``vgt static`` and ``vgt correct``: a model, its statics and one correction.
 
 ``--case`` takes a load case name or a combination such as ``"1.2*dead+1.5*wind"``; a case
-whose name is exactly the text wins (:mod:`vgtcore.model.combinations`).
+whose name is exactly the text wins (:mod:`vgtcore.model.combinations`). A fixed case of
+``static`` and ``correct`` ends with its sign-off (:mod:`vgtcli.signoff`).
 """
 
 from __future__ import annotations
@@ -15,10 +16,12 @@ from vgtcore.kinematics import mobility
 from vgtcore.correction.limits import Limits
 from vgtcore.model import DIRECTIONS, load_model, parse_combination
 from vgtcore.correction.random_errors import expected_correction, monte_carlo, random_statics
+from vgtcore.member_checks import member_checks
 from vgtcore.statics import Statics
 
 from vgtcli.console import add_limit_arguments, add_output_flags, emit_json, link_list
 from vgtcli.errors import UsageError
+from vgtcli.signoff import print_sign_off, sign_off_json
 
 
 def register(sub) -> None:
@@ -96,9 +99,11 @@ def run_static(args) -> None:
         return _random_static(args, model, statics, cases)
     delta = statics.displacements(args.case)
     N = statics.case_axial_forces(args.case, delta)
+    checks = member_checks(statics, args.case)
     if args.json:
         emit_json({"case": args.case, "displacements": model.node_dict(delta),
-                   "axial_forces": dict(zip(model.rod_ids, N.tolist()))})
+                   "axial_forces": dict(zip(model.rod_ids, N.tolist())),
+                   **sign_off_json(model, checks)})
         return
     d = delta.reshape(model.n_nodes, model.dim)
     units = model.units
@@ -111,6 +116,7 @@ def run_static(args) -> None:
     print(f"{'rod':<8}{f'axial force ({units.force})':>18}")
     for r, f in zip(model.rod_ids, N):
         print(f"{r:<8}{f:18.6e}")
+    print_sign_off(model, checks)
 
 
 def _random_static(args, model, statics, cases: dict) -> None:
@@ -184,6 +190,7 @@ def run_correct(args) -> None:
         return _random_correct(args, model, statics, links, cases)
     res = correct(statics, args.case, links, args.objective, max_force=args.max_force,
                   max_stroke=args.max_stroke)
+    checks = member_checks(statics, args.case, res)
     dofs_pts = [p.node for p in model.precision_points]
     before = {model.node_ids[i]: res.displacements.reshape(-1, model.dim)[i].tolist()
               for i in dofs_pts}
@@ -202,6 +209,7 @@ def run_correct(args) -> None:
         out["components"] = {c: {"beta": p.beta, "energy_before": p.energy_before,
                                  "energy_after": p.energy_after}
                              for c, p in res.components.items()}
+    out.update(sign_off_json(model, checks))
     if args.json:
         emit_json(out)
         return
@@ -228,3 +236,4 @@ def run_correct(args) -> None:
     for c, p in res.components.items():
         beta = "nothing to correct (it does not deform)" if p.beta is None else f"beta {p.beta:.6g}"
         print(f"component {c}: {beta} with links {', '.join(p.links) or 'none'}")
+    print_sign_off(model, checks)
