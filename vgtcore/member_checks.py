@@ -92,8 +92,9 @@ class MemberChecks:
         """Per rod, the part that gives its utilization: ``"yield"``, ``"buckling"`` or None
         (no data)."""
         y, b = self.yield_utilization, self.buckling_utilization
-        return tuple(None if np.isnan(u) else "buckling" if bu > yu or np.isnan(yu) else "yield"
-                     for u, yu, bu in zip(self.utilization.tolist(), y.tolist(), b.tolist()))
+        mode = np.where(np.isnan(y) | (b > y), "buckling", "yield").astype(object)
+        mode[np.isnan(self.utilization)] = None
+        return tuple(mode.tolist())
 
     @property
     def order(self) -> np.ndarray:
