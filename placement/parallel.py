@@ -18,7 +18,7 @@ Worker processes never outlive the work: loky workers are started with SIGINT an
 blocked (a Ctrl-C reaches the whole process group, and a worker still importing its modules
 would print a traceback; the resource tracker is started before, because its own start
 unblocks them), then ignore Ctrl-C — the parent handles it — and leave as soon as their
-parent process is gone, even after a ``kill -9`` of it (:func:`_worker_start`).
+parent process is gone, even after a ``kill -9`` of it (``_worker_start``).
 :func:`stop_workers` closes the result iterators an interrupt left open and kills the
 workers, quietly (an interrupted command calls it before it prints its one line).
 """
@@ -156,7 +156,7 @@ def stop_workers() -> None:
     """Close the result iterators still open (an interrupt left them behind, and garbage
     collection would close them at some later moment), then kill the loky worker processes
     this process started (none: nothing to do). Both shut the pool down under loky's own
-    threads, which can fail on the way (:func:`_pool_threads_quiet`)."""
+    threads, which can fail on the way (``_pool_threads_quiet``)."""
     global _started
     with _pool_threads_quiet():
         for outputs in list(_unfinished):

@@ -154,7 +154,8 @@ class SearchMethod:
         raise NotImplementedError
 
     def state_from_arrays(self, arrays: dict):
-        """The state saved by ``state.to_arrays()`` (a :class:`RunState` by default)."""
+        """The state saved by ``state.to_arrays()`` (a
+        :class:`~placement.search.state.RunState` by default)."""
         return RunState.from_arrays(arrays)
 
     def finish(self, runs: list[StartRun], seq: np.random.SeedSequence,

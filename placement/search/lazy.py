@@ -101,7 +101,7 @@ class LazyPhi:
     def gather(self, cols: np.ndarray) -> np.ndarray:
         """``Φ_m[s_i, s_j]`` (u, u, P, M) for placements ``cols`` (u, P) of candidate positions.
 
-        Batches should need at most :attr:`slots` distinct blocks (see :meth:`fits`); the
+        Batches should need at most ``slots`` distinct blocks (see :meth:`fits`); the
         cache grows for one that needs more."""
         blocks = np.unique(cols // BLOCK)
         if blocks.size > self.slots:

@@ -28,7 +28,7 @@ eq-59 Newton.
 
 *Lean path* (up to :data:`~vgtcore.position.lean.LEAN_LIMIT` free DOFs, e.g. the 16-DOF
 VGTs of the paper): the problem steps by Gauss–Newton with the second-order term of the
-lengths (:meth:`_Direct.accelerated`, eq 36 along the step): cubic convergence, about two
+lengths (``_Direct.accelerated``, eq 36 along the step): cubic convergence, about two
 iterations per warm-started step of a sequence instead of four, the same solutions as eq-59
 Newton; far from the solution the Gauss–Newton part is the safeguard, as above.
 """

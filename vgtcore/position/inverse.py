@@ -394,7 +394,7 @@ def solve_inverse_sequence(model, targets: list, tol: float = 1e-10, max_iter: i
     At each step the springs' nominal lengths ``D_i`` are their lengths at the previous
     solution (each step minimizes the actuator movement from the last position) and the
     multipliers restart at 0 (with ``D`` reset no spring is loaded); the rigid lengths are
-    those of ``model`` throughout. The set-up and checks of :class:`_Inverse` are done once
+    those of ``model`` throughout. The set-up and checks of ``_Inverse`` are done once
     per set of target nodes, at the first step that uses it. A failing step raises
     ConvergenceError naming the step — unless ``skip_unreachable``: then it is tried once
     more from the model's own geometry, and if that fails too (or the targets leave a free

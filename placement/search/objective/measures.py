@@ -24,6 +24,7 @@ from vgtcore.model.units import SI, Units
 
 from placement.errors import PlacementError
 
+#: what a placement objective can aggregate: the ``measure`` of a Problem
 MEASURES = ("ratio", "residual")
 
 

@@ -2,7 +2,7 @@
 
 The semidefinite Cholesky face solve (:func:`sd_solve`), ``A x`` (:func:`matvec`), the scale σ
 of the relative KKT test (:func:`kkt_scale`, :func:`kkt`, :func:`kkt_tests`) and the step to the box
-(:func:`step`): what the vectorized passes, the per-item fallback and the minimum-norm stage
+(:func:`step_to_box`): what the vectorized passes, the per-item fallback and the minimum-norm stage
 share. Arrays are batch-last: A (u, u, m), vectors (u, m).
 """
 
