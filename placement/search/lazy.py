@@ -131,7 +131,7 @@ class LazyPhi:
         return self.gather(S[:, None])[:, :, 0, m]
 
     def rows(self, b: int) -> np.ndarray:
-        """``Φ_m[J, :]`` (|J|, c, M) of column block ``b`` (positions J), every configuration,
+        """``Φ_m[J, :]`` (``|J|``, c, M) of column block ``b`` (positions J), every configuration,
         computed as the cache computes it but not kept: a pass over all of Φ (the coupling
         of the candidates, :func:`placement.search.lower_bounds.coupling_blocks`) leaves the cache
         as it was."""

@@ -58,7 +58,7 @@ from placement.search.objective.measures import measured
 from placement.search.problem import Problem
 from placement.search.scenarios import ScenarioSet
 
-#: |Φ_ij| at or below this fraction of √(Φ_ii Φ_jj), in every configuration: not coupled
+#: ``|Φ_ij|`` at or below this fraction of √(Φ_ii Φ_jj), in every configuration: not coupled
 COUPLING_TOL = 1e-11
 #: most subsets of one block (sizes 0..u) that a table enumerates; larger blocks get the pool
 BLOCK_OPTIONS = 4096
@@ -414,11 +414,11 @@ class PoolBound:
     Φ of every configuration is factored once in *reversed* rank order, ``Φ_rev = L Lᵀ``
     (semidefinite Cholesky) with ``L y = g_rev``: R is then a leading block of that order,
     ``q(R) = Σ_{p<|R|} y_p²``, and adding C is a Schur complement of k rows,
-    ``Ã = Φ_CC − L_{C,R} L_{C,R}ᵀ``, ``g̃ = g_C − L_{C,R} y_R``,
+    ``Ã = Φ_CC − L_{C,R} L_{C,R}ᵀ``, ``g̃ = g_C − L_{C,R} y_R``, ::
 
         q(C ∪ R) = Σ_{p<|R|} y_p² + g̃ᵀ Ã⁺ g̃,
 
-    O(k² |R|) per scenario instead of a factorization of size |C ∪ R| per node; ``Ã⁺`` uses
+    O(k² ``|R|``) per scenario instead of a factorization of size ``|C ∪ R|`` per node; ``Ã⁺`` uses
     the objective's semidefinite reduction and thresholds. Random load sets sum q over
     their columns before β (``ScenarioSet.pool``), as the objective does.
 
@@ -462,7 +462,7 @@ class PoolBound:
 
     def betas(self, nodes: np.ndarray, pool: np.ndarray | None = None) -> np.ndarray:
         """β_s(C ∪ R) (n, n_s) of the nodes (n, k) of ranks, ascending per row (intact);
-        ``pool`` (n,): the sizes |R| (default: every rank above the node's last)."""
+        ``pool`` (n,): the sizes ``|R|`` (default: every rank above the node's last)."""
         nodes = np.asarray(nodes, dtype=np.intp)
         n, k = nodes.shape
         if pool is None:
@@ -522,7 +522,7 @@ class BoundedPoolBound(PoolBound):
     is a valid bound. The Schur form of :class:`PoolBound` is the *unbounded* value of the
     pool, below the bounded one: valid too, but weaker. So every node gets the unbounded pool
     bound first, and the nodes it leaves below ``cutoff`` the bounded objective of C ∪ R
-    (one batched call per pool size: a box QP of |C ∪ R| links per scenario where a limit
+    (one batched call per pool size: a box QP of ``|C ∪ R|`` links per scenario where a limit
     binds); the larger of the two is the bound.
     """
 

@@ -73,7 +73,7 @@ class CandidateColumns:
     ``statics``: a :class:`~vgtcore.statics.Statics` (K factorized once); ``candidates``: rod
     indices; ``objective``: which Φ (module docstring):
 
-    * ``"energy"`` (eqs 22-27): ``Φ[:, J] = H_fᵀ K_ff⁻¹ H_{f,J}``, |J| solves with the factor;
+    * ``"energy"`` (eqs 22-27): ``Φ[:, J] = H_fᵀ K_ff⁻¹ H_{f,J}``, ``|J|`` solves with the factor;
     * ``"points"`` (eqs 28-30): ``Φ[:, J] = Wᵀ ξ W_J``, W (n_c, c) from n_c adjoint solves
       ``K Z = Rᵀ`` made once;
     * ``"component"`` (eqs 2-17): ``Φ^e[:, J] = v^eᵀ k^e⁺ v^e_J`` within each component e,
@@ -118,7 +118,7 @@ class CandidateColumns:
         return self.candidates.size
 
     def __call__(self, J) -> np.ndarray:
-        """``Φ[:, J]`` (c, |J|) for candidate positions J (0-based)."""
+        """``Φ[:, J]`` (c, ``|J|``) for candidate positions J (0-based)."""
         J = np.asarray(J, dtype=np.intp)
         if self.objective == "energy":
             Z = self.statics.solve_free(self.H_free[:, J].toarray())
@@ -206,7 +206,7 @@ class Influence:
         return self.elongations * (diagonal > 0), twoV
 
     def load_gram(self, objective: str, J) -> np.ndarray:
-        """The measure's Gram matrix (|J|, |J|) of the load columns J: ``2V_ij`` with the
+        """The measure's Gram matrix (``|J|``, ``|J|``) of the load columns J: ``2V_ij`` with the
         2V of :meth:`load_terms` on its diagonal — ``F_iᵀ δ_j`` (energy, eqs 22-27),
         ``δ_c,iᵀ ξ δ_c,j`` (points, eqs 28-30), ``Σ_e δ_d,iᵀ k^e δ_d,j`` (component, eq 17).
         Random errors need it whole (:func:`vgtcore.correction.random_errors.principal_columns`)."""

@@ -2,7 +2,7 @@
 
 An active link j delivers the correcting force ``f_j`` of eq 25 (N, extension positive) by
 changing its free length by the stroke ``e_j = f_j / k_j``, ``k_j = E_j A_j / l_j`` at the
-configuration at hand (eq 31). A catalogue actuator has a rated force and a stroke, so
+configuration at hand (eq 31). A catalogue actuator has a rated force and a stroke, so ::
 
     |f_j| ≤ max_force_j   and   |e_j| ≤ max_stroke_j   ⇔   |f_j| ≤ b_j = min(max_force_j, k_j · max_stroke_j),
 

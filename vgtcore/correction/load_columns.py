@@ -12,7 +12,7 @@ elongations, mapped to loads. Every quantity the correction reads is linear in F
 measure of the correction (eqs 22, 29) quadratic, so the expectation of a measure over the
 errors is the sum of that measure over the columns, with the mean load as one more column
 (the cross terms vanish: the errors have zero mean). A factor f on a random case scales its
-deviations by |f|; a rod that two random cases of a combination name gets two independent
+deviations by ``|f|``; a rod that two random cases of a combination name gets two independent
 columns.
 """
 

@@ -113,7 +113,7 @@ class Model:
     ``groups``: named sets of rods, ``{name: rod indices}``, usable wherever a list of rods
     is (:meth:`rod_selection`).
     ``fixed`` (n_nodes, dim) marks supported directions. ``max_force`` (N, a bound on the
-    link force |f| of eq 25) and ``max_stroke`` (m, a bound on |e|, e = f l / (E A)) per rod,
+    link force ``|f|`` of eq 25) and ``max_stroke`` (m, a bound on ``|e|``, e = f l / (E A)) per rod,
     NaN where a rod has no limit, None when the model gives none (:mod:`vgtcore.correction.limits`).
     """
 

@@ -7,7 +7,7 @@ gradient ``Σ δL_i h_i`` (eq 53) and Hessian ``Σ l_i⁻¹ (L_i ḡ_i + δL_i t
 supports eliminated, started from the model's current geometry (so it finds the assembly
 branch nearest to it). Converged when ``max |l_i − L_i| ≤ tol · ℓ`` (ℓ: mean rod length;
 never below the round-off of lengths computed from the coordinates, :data:`ROUND_OFF` ·
-max |x|); this implies the paper's criterion for the direct problem,
+``max |x|``); this implies the paper's criterion for the direct problem,
 ``|φ_k − φ_{k−1}| < ε3`` (eq 79).
 
 *Safeguarded step.* The paper takes α = 1 in eq 51 and solves eq 50 with the Hessian of

@@ -14,8 +14,8 @@ relative). Sections:
 4. β per configuration × load set: a heat map per result, a menu picks it;
 5. the convergence of every method at each u (menu), on the evaluations axis;
 6. the links' forces, strokes and utilization: per best placement, each link's peak
-   |force| and |stroke| over the scenarios, where they occur, and its mean utilization
-   (|f| in a scenario over its peak |f|), with a heat map of the featured placement's;
+   ``|force|`` and ``|stroke|`` over the scenarios, where they occur, and its mean utilization
+   (``|f|`` in a scenario over its peak ``|f|``), with a heat map of the featured placement's;
 7. the provenance: versions, seeds, the inputs with their SHA-256 (and their copies),
    the SHA-256 of every CSV file, the compute time.
 """

@@ -9,7 +9,7 @@ uses none of them, so that such a study's outputs are what they were without thi
 * ``scenarios.csv``: ``residual_<unit>`` beside ``beta``;
 * ``links.csv``, with limits: ``bound_<F>`` (in the model's force unit, b = min(max_force,
   k · max_stroke) at that configuration), ``limit`` (``force`` or ``stroke``: which one sets b; empty without a
-  limit), ``utilization`` = |f| / b and ``saturated`` (the link is at its bound);
+  limit), ``utilization`` = ``|f| / b`` and ``saturated`` (the link is at its bound);
 * ``summary.json``: ``measure`` and ``unit``, per result ``residual_per_scenario``
   ({configuration: {load set: residual}}) and, with
   limits, ``saturated`` (per link, the scenarios in which it is at its bound); ``limits``
@@ -28,7 +28,7 @@ from placement.search import ScenarioSet, SearchResult
 from placement.search.objective.measures import unit
 from placement.search.requirement import smallest_u
 
-#: a link whose |f| is within this fraction of its bound is saturated
+#: a link whose ``|f|`` is within this fraction of its bound is saturated
 SATURATED = 1e-9
 
 

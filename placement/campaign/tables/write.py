@@ -330,8 +330,8 @@ def _shape(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet, 
 
 
 def point_displacements(model, d0: np.ndarray, d1: np.ndarray) -> dict:
-    """|δ*| / |δ| at the precision points (their corrected DOFs): per point, and together
-    as ``percent`` = 100 √(Σ ξ |δ*|² / Σ ξ |δ|²) (= 100 √β_m for the points objective).
+    """``|δ*| / |δ|`` at the precision points (their corrected DOFs): per point, and together
+    as ``percent`` = ``100 √(Σ ξ |δ*|² / Σ ξ |δ|²)`` (= 100 √β_m for the points objective).
     The lengths are ``before_<unit>`` and ``after_<unit>`` in the model's length unit."""
     unit = model.units.length
     per, b2, a2 = {}, 0.0, 0.0

@@ -67,7 +67,7 @@ CHUNK_BYTES = 2 * 2**20
 def pivot_threshold(diag: np.ndarray, floor) -> np.ndarray:
     """Pivot k of a block is kept only above ``max(PIVOT_TOL · diag_k, floor)``.
 
-    ``diag`` (u, *B): the block's diagonal before elimination; ``floor`` (broadcast to B):
+    ``diag`` (u, ``*B``): the block's diagonal before elimination; ``floor`` (broadcast to B):
     ``NOISE_TOL`` times the largest Φ_jj of the configuration — a column that small is
     round-off (a rod with no influence on what is measured), not a link.
     """
@@ -79,13 +79,13 @@ def semidefinite_reduction(W: np.ndarray, u: int, threshold: np.ndarray,
                            columns: list | None = None) -> np.ndarray:
     """``q = G A⁺ Gᵀ`` (diagonal) for a batch of PSD systems with G in range(A).
 
-    ``W`` (u, u + L, *B) holds the augmented rows ``[A | Gᵀ]``: A (u, u) symmetric positive
+    ``W`` (u, u + L, ``*B``) holds the augmented rows ``[A | Gᵀ]``: A (u, u) symmetric positive
     semidefinite and G (L, u) the right-hand sides of L loads; it is overwritten. Semidefinite
     Cholesky, right-looking: for each column k, ``r = 1/√d_k`` (0 when the pivot d_k is not
-    above ``threshold[k]``, (u, *B), see :func:`pivot_threshold`: a dependent column is
+    above ``threshold[k]``, (u, ``*B``), see :func:`pivot_threshold`: a dependent column is
     dropped), ``v = r W[k, k+1:]`` (the factor's column below the pivot, then the forward
     solve ``y_k`` of every load), ``q += y_k²`` and ``W[k+1:, k+1:] −= v vᵀ``.
-    Returns q (L, *B); ``pivots`` (u, *B), when given, receives every d_k; ``columns``, when
+    Returns q (L, ``*B``); ``pivots`` (u, ``*B``), when given, receives every d_k; ``columns``, when
     given, gets ``(r, v)`` of every pivot (what the back substitution of the forces needs,
     :mod:`placement.search.objective.bounded`).
     """

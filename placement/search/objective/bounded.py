@@ -1,4 +1,4 @@
-"""The batched objective with force limits: each link force bounded, |f_j| ≤ b_{m,j}.
+"""The batched objective with force limits: each link force bounded, ``|f_j| ≤ b_{m,j}``.
 
 With limits (:mod:`vgtcore.correction.limits`) the correction of placement S in scenario s = (m, l) is
 the box QP of :mod:`vgtcore.correction.bounded`,
@@ -27,7 +27,7 @@ from vgtcore.correction.bounded import box_qp_values
 
 
 def forces_from_factor(columns: list, u: int) -> np.ndarray:
-    """The unbounded forces ``f = −Φ_SS⁺ g_S`` (u, L, *B) from the columns that
+    """The unbounded forces ``f = −Φ_SS⁺ g_S`` (u, L, ``*B``) from the columns that
     :func:`~placement.search.objective.batched.semidefinite_reduction` kept: per pivot k, ``r_k``
     (1/√d_k, 0 for a dropped column) and ``v_k`` (the factor's column below the pivot, then
     the forward solves ``y_k`` of the L loads). Back substitution ``Lᵀ x = y``:
@@ -56,7 +56,7 @@ def binding_items(beta, Phi_SS, g_S, f, bounds, twoV, corrects, screen=None):
     ``t = min_j b_j / |f_j|``, is feasible, and ``q(f̂) = −q_u (2t − t²)`` (with
     ``q_u = g_Sᵀ Φ_SS⁺ g_S``) bounds q* from above. From below, q is convex, so
     ``q* ≥ q(f̂) + min_box ∇q(f̂)ᵀ (f − f̂)``, and with ``∇q(f̂) = (1 − t) g_S`` that is
-    ``q* ≥ −t q_u − (1 − t) Σ_j b_j |g_j|``; the unbounded q* ≥ −q_u holds too. So
+    ``q* ≥ −t q_u − (1 − t) Σ_j b_j |g_j|``; the unbounded q* ≥ −q_u holds too. So ::
 
         max(β_u, 1 − 2 (t q_u + (1 − t) Σ_j b_j |g_j|) / 2V) ≤ β ≤ 1 − (1 − β_u)(2t − t²).
 

@@ -31,10 +31,10 @@ DOWNDATE_TOL = 1e-8
 
 
 def drop_each(A: np.ndarray, G: np.ndarray, q: np.ndarray, stable: np.ndarray) -> np.ndarray:
-    """``q(S \\ {k})`` (u, C, *B) for every link k of a batch of blocks, by Schur complements.
+    """``q(S \\ {k})`` (u, C, ``*B``) for every link k of a batch of blocks, by Schur complements.
 
-    ``A`` (u, u, *B): the blocks Φ_SS; ``G`` (u, C, *B): ``g_S`` of each load column; ``q``
-    (C, *B): the intact reductions; ``stable`` (*B): where every pivot passes
+    ``A`` (u, u, ``*B``): the blocks Φ_SS; ``G`` (u, C, ``*B``): ``g_S`` of each load column; ``q``
+    (C, ``*B``): the intact reductions; ``stable`` (``*B``): where every pivot passes
     :data:`DOWNDATE_TOL` (elsewhere the result is meaningless and the caller replaces it).
     A single link leaves nothing: q = 0.
     """

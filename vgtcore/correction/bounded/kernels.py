@@ -78,7 +78,7 @@ def matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def kkt_scale(AT: np.ndarray, bT: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """σ (m,) = max_j (|b_j| + Σ_k |A_jk f_k|), at least 1e-300; row by row (no |A| copy)."""
+    """σ (m,) = ``max_j (|b_j| + Σ_k |A_jk f_k|)``, at least 1e-300; row by row (no ``|A|`` copy)."""
     af = np.abs(f)
     sigma = np.full(f.shape[1], 1e-300)
     for j in range(AT.shape[0]):
@@ -123,9 +123,9 @@ def kkt_tests(A, b, p, s, free, pin, tol, relaxed=None, relaxed_tol=None):
     is above ``tol · σ``, ``stuck`` (k,) where stationarity on the free set fails
     (``relaxed`` (u, k): links whose stationarity is tested at ``relaxed_tol`` instead).
 
-    σ (:func:`kkt_residual`) needs |A| |p|; it lies between ``σ_lo = max_j (|b_j| +
-    A_jj |p_j|)`` and ``σ_hi = max_j |b_j| + max_j √A_jj Σ_k √A_kk |p_k|`` (|A_jk| ≤
-    √(A_jj A_kk)), both O(u) per item, so σ itself is formed only for the items with a test
+    σ (:func:`kkt_residual`) needs ``|A| |p|``; it lies between ``σ_lo = max_j (|b_j| +
+    A_jj |p_j|)`` and ``σ_hi = max_j |b_j| + max_j √A_jj Σ_k √A_kk |p_k|`` (``|A_jk| ≤
+    √(A_jj A_kk)``), both O(u) per item, so σ itself is formed only for the items with a test
     value between ``tol σ_lo`` and ``tol σ_hi`` (where the choice decides).
     """
     u = b.shape[0]

@@ -120,7 +120,7 @@ def null_basis(A, mask, eig=None):
 
 def item_min_norm(x0: np.ndarray, N: np.ndarray, Z: np.ndarray, c: np.ndarray) -> np.ndarray:
     """The point of ``{x0 + N z} ∩ box`` nearest the origin, by Lawson & Hanson's reduction of
-    least distance to NNLS (*Solving Least Squares Problems*, ch. 23): min |z| s.t. G z ≥ h."""
+    least distance to NNLS (*Solving Least Squares Problems*, ch. 23): ``min |z| s.t. G z ≥ h``."""
     N = np.where(Z[:, None], N, 0.0)
     rows = Z & np.isfinite(c) & (np.abs(N).max(axis=1, initial=0.0) > 0)
     k = N.shape[1]
