@@ -101,7 +101,7 @@ class LazyPhi:
     def gather(self, cols: np.ndarray) -> np.ndarray:
         """``Φ_m[s_i, s_j]`` (u, u, P, M) for placements ``cols`` (u, P) of candidate positions.
 
-        Batches should need at most :attr:`slots` distinct blocks (see :meth:`fits`); the
+        Batches should need at most ``slots`` distinct blocks (see :meth:`fits`); the
         cache grows for one that needs more."""
         blocks = np.unique(cols // BLOCK)
         if blocks.size > self.slots:
@@ -131,7 +131,7 @@ class LazyPhi:
         return self.gather(S[:, None])[:, :, 0, m]
 
     def rows(self, b: int) -> np.ndarray:
-        """``Φ_m[J, :]`` (|J|, c, M) of column block ``b`` (positions J), every configuration,
+        """``Φ_m[J, :]`` (``|J|``, c, M) of column block ``b`` (positions J), every configuration,
         computed as the cache computes it but not kept: a pass over all of Φ (the coupling
         of the candidates, :func:`placement.search.lower_bounds.coupling_blocks`) leaves the cache
         as it was."""
