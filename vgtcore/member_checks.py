@@ -58,7 +58,7 @@ class MemberChecks:
     """The sign-off of one load case (module docstring). Per node ``(n_nodes, dim)``:
     ``reactions`` before the correction and ``reactions_after`` (zero where a direction is
     not supported); per rod ``(b,)``: ``axial_forces`` before and ``axial_forces_after``
-    (both tension positive), ``stresses`` σ = N / A, ``yield_utilization`` |σ| / fy (NaN
+    (both tension positive), ``stresses`` σ = N / A, ``yield_utilization`` ``|σ| / fy`` (NaN
     without fy) and ``buckling_utilization`` max(−N, 0) / N_cr (NaN without I) of the checked
     state; ``applied`` the sum of the load per direction (dim,). Per active link (none
     without a correction): ``links`` (rod ids), ``link_rods`` (their indices),
@@ -160,7 +160,7 @@ def member_checks(statics, case, correction=None) -> MemberChecks:
 
 
 def _utilization(model, N: np.ndarray):
-    """(σ, |σ| / fy, max(−N, 0) / N_cr) (b,) of axial forces ``N``, NaN where the model has
+    """``(σ, |σ| / fy, max(−N, 0) / N_cr)`` (b,) of axial forces ``N``, NaN where the model has
     no fy / I; a value that is not a finite number (double precision overflows) is refused,
     naming its rod."""
     nan = np.full(model.n_rods, np.nan)
