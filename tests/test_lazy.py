@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vgtexamples.models import tower3d, warren
+from vgtexamples.models import tower3d, warren, with_errors
 
 from placement.search import lazy, scenarios
 from placement.campaign.runner import run_campaign
@@ -18,10 +18,11 @@ from vgtcli import main
 from placement.search.objective.batched import Objective
 from placement.errors import PlacementError
 from placement.search.scenarios import (ScenarioStorageWarning, build_scenarios,
-                                 dense_bytes)
+                                 column_layout, dense_bytes)
 from placement.search import Problem, search
 from placement.errors import StudyError
 from placement.campaign.study.reader import load_study
+from placement.campaign.study.builder import build_study
 from vgtcore import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -208,3 +209,16 @@ def test_study_storage_faults_are_one_line(tmp_path, text, message):
     with pytest.raises(StudyError, match=message) as info:
         load_study(path)
     assert "\n" not in str(info.value)
+
+
+def test_the_check_before_any_work_counts_the_error_columns_of_random_sets(monkeypatch):
+    """A random load set is its mean column and its error columns: the dense set the study
+    asks for must fit with all of them, so the reader refuses it before any work (not the
+    precompute, after the configurations are solved)."""
+    model = with_errors(warren(bays=4, components=True))
+    c, layout = model.n_rods, column_layout(model, {"fab": {"fab": 1.0}}, "energy")
+    assert sum(layout) > 0
+    monkeypatch.setattr(scenarios, "available_memory", lambda: 2 * dense_bytes(1, c, 1))
+    with pytest.raises(PlacementError, match=r"dense .* more than half"):
+        build_study(model, links=1, methods=["greedy"], loads=["fab"],
+                    candidates="all", storage="dense")

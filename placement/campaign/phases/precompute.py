@@ -9,6 +9,7 @@ configuration's rod lengths) are cheap and made again on resume.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -17,8 +18,8 @@ from placement import parallel
 from placement.campaign.phases.configurations import SolvedConfigurations
 from placement.campaign.study.types import Study
 from placement.search.lazy import LazyPhi
-from placement.search.scenarios import (ScenarioSet, build_scenarios, candidate_bounds,
-                                        choose_storage, column_layout)
+from placement.search.scenarios import (ScenarioSet, ScenarioStorageWarning, build_scenarios,
+                                        candidate_bounds, column_layout)
 
 
 #: configurations per precompute chunk (one checkpoint file each; fixed, so that a run
@@ -52,15 +53,17 @@ def precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar,
     checkpoint (or damaged there) is one task, all of them in one parallel call; a chunk is
     saved as soon as it and those before it are done. ``tag`` is appended to the chunks'
     checkpoint names (the configurations a refinement round adds); ``storage`` overrides the
-    study's."""
+    form of Φ the study decided (``study.storage``, whose note, if any, is given here as a
+    :class:`ScenarioStorageWarning`)."""
+    if storage is None and study.storage_note is not None:
+        warnings.warn(ScenarioStorageWarning(study.storage_note), stacklevel=2)
     model = study.model
     M = len(configs.names)
     candidates = tuple(model.rod_ids[i] for i in study.candidates)
     layout = column_layout(model, {ls.name: dict(ls.cases) for ls in study.loads},
                            study.objective)
     L = len(study.loads)
-    storage = choose_storage(storage or study.storage, M, len(candidates), L + sum(layout),
-                             study.path)
+    storage = storage or study.storage
     chunks = [slice(start, min(start + CHUNK, M)) for start in range(0, M, CHUNK)]
     prefix = ("precompute" if storage == "dense" else "precompute_lazy") + tag  # auto may differ
     names = [f"{prefix}_{k:04d}" for k in range(len(chunks))]

@@ -37,7 +37,8 @@ from placement.search.objective.batched import AGGREGATES
 from placement.search.options import parse_options
 from placement.search.resources import RESOURCE_KEYS, ResourceLimits, check_demand
 from placement.search.registry import METHODS, method_options
-from placement.search.scenarios import STORAGES, choose_storage
+from placement.search.scenarios import (STORAGES, ScenarioStorageWarning, choose_storage,
+                                        column_layout)
 
 from vgtcore.model import ROD_KINDS
 
@@ -122,15 +123,16 @@ def study_from_dict(data: dict, path, models: dict | None = None,
     monte_carlo = read_monte_carlo(v, data.get("monte_carlo"))
     export = _export(v, data.get("export", []))
     refine = _refine(v, data.get("refine"), aggregate, configs)
-    _check_demands(v, methods, options, links, candidates.size, configs.count, len(loads),
-                   storage, resources)
+    storage, storage_note = _check_demands(v, methods, options, links, candidates.size,
+                                           configs.count, loads, model, objective, storage,
+                                           resources)
     actuators = read_actuator_keys(v, data, model)
     _check_combination(v, actuators, robust, loads, model, refine, candidates)
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
                  options=options, seed=seed, n_jobs=n_jobs, backend=backend, storage=storage,
-                 output=output,
+                 storage_note=storage_note, output=output,
                  candidates=candidates, configurations=configs, loads=loads,
                  reference=reference, max_per_component=quota, robust=robust, resources=resources,
                  monte_carlo=monte_carlo, inputs=tuple(dict.fromkeys(inputs)), export=export,
@@ -243,19 +245,27 @@ def _resource_limits(v, spec) -> ResourceLimits:
     return ResourceLimits(**values)
 
 
-def _check_demands(v, methods, options: dict, links, n_candidates: int, M: int, L: int,
-                   storage: str, limits: ResourceLimits) -> None:
+def _check_demands(v, methods, options: dict, links, n_candidates: int, M: int, loads, model,
+                   objective: str, storage: str, limits: ResourceLimits) -> tuple[str, str | None]:
     """Every run of the study and its scenario set against the limits and the free memory,
-    before any work (a :class:`LimitError` or :class:`PlacementError` naming the file)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")               # the lazy note comes at precompute
-        choose_storage(storage, M, n_candidates, L, v.source)
+    before any work (a :class:`LimitError` or :class:`PlacementError` naming the file).
+
+    Returns the form of Φ, ``"dense"`` or ``"lazy"``, decided here once for the study
+    (:func:`~placement.search.scenarios.choose_storage`, on every load column: a random load
+    set's error columns beside its mean), and the note of a set that turned lazy, which the
+    precompute gives when it builds it (None: no note)."""
+    L = len(loads)
+    layout = column_layout(model, {ls.name: dict(ls.cases) for ls in loads}, objective)
+    with warnings.catch_warnings(record=True) as notes:
+        warnings.simplefilter("always", ScenarioStorageWarning)
+        storage = choose_storage(storage, M, n_candidates, L + sum(layout), v.source)
     for m in methods:
         opts = method_options(m, {k: x for k, x in options[m].items()
                                   if k not in CAMPAIGN_KEYS}, f"{v.source}: {m}", StudyError)
         for u in links:
             demand = v.relay(m, METHODS[m].demand, opts, u, n_candidates, M, L)
             check_demand(m, demand, M * L, limits, STUDY_HINT, str(v.source))
+    return storage, next((str(n.message) for n in notes), None)
 
 
 def _methods(v, data: dict) -> tuple[list[str], dict[str, dict]]:

@@ -144,7 +144,10 @@ class Study:
     ``document`` is the study's file form (the parsed keys, ``docs/study-format.md``), from
     which it was resolved; ``inputs`` the files it read (the study file itself, unless the
     study was built in code: ``in_memory``, its models then possibly objects with no file,
-    :mod:`placement.campaign.study.builder`).
+    :mod:`placement.campaign.study.builder`). ``storage`` is the form of Φ, ``"dense"`` or
+    ``"lazy"``, decided when the study is read from its ``storage`` key and the free memory
+    (:func:`~placement.search.scenarios.choose_storage`); ``storage_note`` says why an
+    ``"auto"`` set turned lazy (the precompute gives it as a warning), None otherwise.
     """
 
     name: str
@@ -165,7 +168,8 @@ class Study:
     configurations: Configurations
     loads: tuple[LoadSet, ...]
     reference: tuple[str, ...] | None = None
-    storage: str = "auto"
+    storage: str = "dense"
+    storage_note: str | None = None
     max_per_component: int | dict | None = None
     robust: str = "none"
     monte_carlo: dict = field(default_factory=lambda: {"samples": 2000, "quantile": 0.95})
