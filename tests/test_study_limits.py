@@ -60,13 +60,14 @@ def test_the_keys_are_read_and_resolved(tmp_path):
     s = read({**base(tmp_path), "measure": "residual", "require": 0.05,
               "limits": {"max_force": 5e4, "rods": {"b5": {"max_stroke": 1e-3}}}}, tmp_path)
     assert (s.measure, s.require) == ("residual", 0.05)
-    limits = s.link_limits()
+    limits = s.limits.resolved
     i = s.model.rod_index("b5")
     assert np.all(limits.max_force == 5e4) and limits.max_stroke[i] == 1e-3
     assert np.isinf(np.delete(limits.max_stroke, i)).all()
+    assert s.limits.record() == {"max_force": 5e4, "rods": {"b5": {"max_stroke": 1e-3}}}
     plain = read(base(tmp_path), tmp_path)
-    assert (plain.limits, plain.measure, plain.require) == (None, "ratio", None)
-    assert not plain.link_limits().limited(np.arange(plain.model.n_rods))
+    assert (plain.limits.record(), plain.measure, plain.require) == ({}, "ratio", None)
+    assert not plain.limits.resolved.limited(np.arange(plain.model.n_rods))
 
 
 @pytest.mark.parametrize("extra,message", [
@@ -94,7 +95,7 @@ def test_the_complete_example_of_the_study_format_reads():
     s = study_from_dict(tomllib.loads(example), ROOT / "studies" / "example.toml")
     assert s.measure == "residual" and s.require == 50.0
     c1_t2 = s.model.rod_index("c1_t2")
-    assert s.link_limits().max_force[c1_t2] == 8000.0
+    assert s.limits.resolved.max_force[c1_t2] == 8000.0
 
 
 def structure_figure_axes(tables):

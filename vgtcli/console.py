@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
+
+from vgtcore.validation import positive_float
 
 from vgtcli.errors import UsageError
 
@@ -78,10 +79,10 @@ def positive_number(text: str) -> float:
     """An argparse ``type``: a positive finite number (a force or stroke limit, a
     requirement); anything else is the parser's one-line error."""
     try:
-        value = float(text)
+        value = positive_float(float(text))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
+        value = None
+    if value is None:
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
     return value
 

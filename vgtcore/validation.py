@@ -82,6 +82,21 @@ def brief(value) -> str:
     return _BRIEF.repr(value)
 
 
+def positive_float(value) -> float | None:
+    """``value`` as a float when it is a positive finite number — an integer or a float
+    (NumPy's too), not a boolean — else None: the one test of a force or stroke limit and of
+    a requirement, wherever one is given (a study file, :meth:`Limits.of
+    <vgtcore.correction.limits.Limits.of>`, a command-line flag); each caller words its own
+    refusal."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return None
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the float range
+        return None
+    return value if math.isfinite(value) and value > 0 else None
+
+
 def type_name(value) -> str:
     """``a string``, ``a list``, ... for the file types; the Python type name otherwise."""
     for t, name in _TYPE_NAMES.items():

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ModelError
+from ..validation import brief, positive_float
 
 #: the two limits, by the name a model or study key gives them
 LIMIT_KEYS = ("max_force", "max_stroke")
@@ -87,11 +88,10 @@ class Limits:
 
 
 def _positive(model, key: str, value, where: str) -> float:
-    """``value`` as a positive finite float, or a ModelError naming ``where``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ModelError(f"{model.source}: {where}: {key} must be a number, got {value!r}")
-    value = float(value)
-    if not (math.isfinite(value) and value > 0):
+    """``value`` as a positive finite float (:func:`~vgtcore.validation.positive_float`), or
+    a ModelError naming ``where``."""
+    x = positive_float(value)
+    if x is None:
         raise ModelError(f"{model.source}: {where}: {key} must be a positive finite number, "
-                         f"got {value!r}")
-    return value
+                         f"got {brief(value)}")
+    return x

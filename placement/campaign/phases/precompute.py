@@ -94,7 +94,7 @@ def precompute(study: Study, configs: SolvedConfigurations, ckpt, n_jobs, bar,
                        candidates=candidates, rod_indices=rods,
                        components=tuple(model.component[i] for i in rods), source=model.source,
                        error_columns=layout if any(layout) else None,
-                       bounds=candidate_bounds(models, rods, study.link_limits()))
+                       bounds=candidate_bounds(models, rods, study.limits.resolved))
 
 
 def joined(study: Study, first: ScenarioSet, then: ScenarioSet, coords: np.ndarray) -> ScenarioSet:

@@ -15,9 +15,10 @@ Each fault is one line naming the study file and the key path (the reader's
 
 from __future__ import annotations
 
-from vgtcore.correction.limits import LIMIT_KEYS
-from vgtcore.validation import show
+from vgtcore.correction.limits import LIMIT_KEYS, Limits
+from vgtcore.validation import positive_float, show
 
+from placement.campaign.study.types import StudyLimits
 from placement.search.objective.measures import MEASURES
 
 #: the top-level keys this module reads
@@ -26,9 +27,10 @@ KEYS = ("limits", "measure", "require")
 
 def read_actuator_keys(v, data: dict, model) -> dict:
     """``{"limits", "measure", "require"}`` of a study (``v``: the reader's Checker):
-    ``limits`` the overrides of :meth:`vgtcore.correction.limits.Limits.of` (or None), ``measure`` one
-    of :data:`~placement.search.objective.measures.MEASURES`, ``require`` a positive number (only with
-    the residual measure) or None."""
+    ``limits`` its :class:`~placement.campaign.study.types.StudyLimits` (the model's own
+    without a ``[limits]`` table), ``measure`` one of
+    :data:`~placement.search.objective.measures.MEASURES`, ``require`` a positive number (only
+    with the residual measure) or None."""
     measure = v.choice(data.get("measure", "ratio"), "measure", MEASURES)
     require = None
     if "require" in data:
@@ -39,9 +41,9 @@ def read_actuator_keys(v, data: dict, model) -> dict:
             "require": require}
 
 
-def _limits(v, spec, model) -> dict | None:
+def _limits(v, spec, model) -> StudyLimits:
     if spec is None:
-        return None
+        return StudyLimits(None, None, {}, Limits.of(model))
     where = "limits"
     v.table(spec, where)
     v.keys(spec, {*LIMIT_KEYS, "rods"}, where)
@@ -58,12 +60,13 @@ def _limits(v, spec, model) -> dict | None:
         rods[rid] = {key: _positive(v, x, f"{at}.{key}") for key, x in table.items()}
     if not out and not rods:
         v.fail(where, "give max_force, max_stroke or a rods table")
-    out["rods"] = rods
-    return out
+    return StudyLimits(out.get("max_force"), out.get("max_stroke"), rods,
+                       Limits.of(model, **out, rods=rods))
 
 
 def _positive(v, value, where: str) -> float:
-    x = v.number(value, where)
-    if not x > 0:
-        v.fail(where, f"expected a positive number, got {x:g}")
+    """A positive number (:func:`~vgtcore.validation.positive_float`) at key path ``where``."""
+    x = positive_float(value)
+    if x is None:
+        v.fail(where, f"expected a positive number, got {v.number(value, where):g}")
     return x

@@ -22,7 +22,6 @@ from vgtcore.correction.direct import OBJECTIVES
 from vgtcore.export import EXPORT_FORMATS
 from vgtcore.model import Model, load_model
 from vgtcore.validation import Checker, read_text, show
-from vgtcore.correction.limits import Limits
 from vgtcore.reduced import ReducedPair
 
 from placement.errors import StudyError
@@ -144,7 +143,7 @@ def _check_combination(v, actuators: dict, robust: str, loads, model, refine,
     """Refuse what is not supported together (yet): force/stroke limits with ``robust``,
     with random load sets or with ``refine``, and the residual measure with ``robust`` or
     ``refine``."""
-    limited = Limits.of(model, **(actuators["limits"] or {})).limited(candidates)
+    limited = actuators["limits"].resolved.limited(candidates)
     if limited and robust != "none":
         v.fail("limits", f"force/stroke limits cannot be combined with robust = {robust!r} "
                f"yet; drop one of them")

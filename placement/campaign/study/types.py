@@ -31,8 +31,8 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     configurations = 200_000                # (placement.search.resources)
 
 This module holds the resolved study (:class:`Study`, :class:`LoadSet`,
-:class:`Configurations`, :class:`RefineOptions`); :mod:`placement.campaign.study.reader`
-reads and validates the file.
+:class:`Configurations`, :class:`RefineOptions`, :class:`StudyLimits`);
+:mod:`placement.campaign.study.reader` reads and validates the file.
 """
 
 
@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vgtcore.correction.limits import Limits
+from vgtcore.correction.limits import LIMIT_KEYS, Limits
 
 from placement.errors import StudyError
 from placement.campaign.study.designs import ActuatorBox
@@ -65,6 +65,27 @@ class LoadSet:
     def vector(self, model) -> np.ndarray:
         """The full force vector (length N) at ``model``'s configuration (self-weight too)."""
         return model.load_combination(self.cases)
+
+
+@dataclass(frozen=True, eq=False)
+class StudyLimits:
+    """The force and stroke limits of a study, its ``[limits]`` read once
+    (:mod:`placement.campaign.study.limits`): ``max_force`` / ``max_stroke`` for every rod
+    (None: the model's own), ``rods`` rod by rod (``{rod id: {key: value}}``), and
+    ``resolved``, the :class:`~vgtcore.correction.limits.Limits` of the model's rods that
+    they give (the model's own, overridden by these)."""
+
+    max_force: float | None
+    max_stroke: float | None
+    rods: dict[str, dict[str, float]]
+    resolved: Limits
+
+    def record(self) -> dict:
+        """The ``[limits]`` table as ``summary.json`` records it: the limits it gives, then
+        ``rods``; ``{}`` for a study without one."""
+        given = {key: x for key, x in zip(LIMIT_KEYS, (self.max_force, self.max_stroke))
+                 if x is not None}
+        return {**given, "rods": self.rods} if given or self.rods else {}
 
 
 @dataclass(frozen=True)
@@ -179,14 +200,9 @@ class Study:
     document: dict = field(default_factory=dict, repr=False)
     in_memory: bool = False
     refine: RefineOptions | None = None
-    limits: dict | None = None
+    limits: StudyLimits | None = None
     measure: str = "ratio"
     require: float | None = None
-
-    def link_limits(self):
-        """The force and stroke limits of the rods (:class:`vgtcore.correction.limits.Limits`): the
-        model's own, overridden by the study's ``[limits]``."""
-        return Limits.of(self.model, **(self.limits or {}))
 
     @property
     def solver_model(self):

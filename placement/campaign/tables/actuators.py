@@ -64,7 +64,7 @@ def link_limits_columns(study: Study, configs, scenarios: ScenarioSet, r: Search
         return {}
     M, L, u = f.shape
     bound = np.broadcast_to(scenarios.bounds[:, None, r.positions], (M, L, u))
-    limits = study.link_limits()
+    limits = study.limits.resolved
     rods = scenarios.rod_indices[r.positions]
     kinds = [limits.kinds(study.model.with_coords(x), rods) for x in configs.coords]
     kind = np.broadcast_to(np.array([[k or "" for k in row] for row in kinds])[:, None],
@@ -84,7 +84,7 @@ def summary_keys(study: Study, scenarios: ScenarioSet, results: list[SearchResul
         out.update(measure=study.measure, unit=_unit(study))
     if scenarios.bounds is not None:
         finite = scenarios.bounds[np.isfinite(scenarios.bounds)]
-        out["limits"] = {"study": study.limits or {},
+        out["limits"] = {"study": study.limits.record(),
                          "limited_candidates": int(np.isfinite(scenarios.bounds).any(axis=0).sum()),
                          "bound_min": float(finite.min()), "bound_max": float(finite.max())}
     if study.require is not None:
