@@ -32,23 +32,35 @@ import time
 import warnings
 import weakref
 from contextlib import contextmanager, nullcontext
+from numbers import Integral
 
 import joblib
 from joblib.parallel import LokyBackend, get_active_backend
 
+from placement.errors import PlacementError
+
 BACKENDS = ("loky", "threading", "dask")
 
 
+def check_jobs(n_jobs, where: str = "n_jobs") -> int | None:
+    """``n_jobs`` as joblib reads it — a nonzero integer: k ≥ 1 workers, −1 every core, −k
+    every core but k − 1 (at least one) — or None (every core); anything else is a
+    :class:`PlacementError` naming ``where``. The one rule of a study file's ``n_jobs``, the
+    ``--n-jobs`` flags and the library's ``n_jobs`` arguments."""
+    if n_jobs is not None and (isinstance(n_jobs, bool) or not isinstance(n_jobs, Integral)
+                               or n_jobs == 0):
+        raise PlacementError(f"{where}: expected a nonzero integer (k workers, -1 every "
+                             f"core, -k every core but k-1), got {n_jobs!r}")
+    return None if n_jobs is None else int(n_jobs)
+
+
 def effective_jobs(n_jobs, n_tasks: int) -> int:
-    """Workers to use for ``n_tasks`` tasks: ``None`` or -1 means every core (with the dask
-    backend: every worker thread of the cluster), ``-k`` all but k−1, never more than the
-    tasks."""
+    """Workers to use for ``n_tasks`` tasks: ``n_jobs`` (:func:`check_jobs`), ``None`` or -1
+    meaning every core (with the dask backend: every worker thread of the cluster), ``-k``
+    all but k−1; never more than the tasks."""
+    n_jobs = check_jobs(n_jobs)
     if n_jobs is None:
         n_jobs = -1
-    n_jobs = int(n_jobs)
-    if n_jobs == 0:
-        from placement.errors import PlacementError
-        raise PlacementError("n_jobs must not be 0 (use 1 for serial, -1 for every core)")
     if n_jobs < 0:
         n_jobs = max(joblib.effective_n_jobs(n_jobs), 1)     # asks the active backend
     return max(min(n_jobs, n_tasks), 1)
@@ -196,7 +208,6 @@ def backend(name: str | None = "loky", scheduler: str | None = None):
     ``scheduler`` is the address of a dask.distributed scheduler (``"tcp://host:8786"``), only
     with ``name="dask"``. Yields the dask ``Client`` (or None).
     """
-    from placement.errors import PlacementError
     name = name or "loky"
     if name not in BACKENDS:
         raise PlacementError(f"unknown parallel backend {name!r} (use {', '.join(BACKENDS)})")

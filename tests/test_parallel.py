@@ -1,13 +1,20 @@
 """Results never depend on n_jobs or on the joblib backend (loky, threading, dask)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from vgtexamples.models import warren
 
 from placement import parallel
-from placement.errors import PlacementError
+from placement.campaign.runner import run_campaign
+from placement.campaign.study.reader import load_study
+from placement.errors import PlacementError, StudyError
+from vgtcli import main
 from placement.search.scenarios import build_scenarios
 from placement.search import Problem, search
+
+MODELS = Path(__file__).resolve().parents[1] / "studies" / "models"
 
 
 def configurations(model, n=4, seed=0):
@@ -73,6 +80,38 @@ def test_effective_jobs_and_backend_errors():
         with parallel.backend("loky", "tcp://127.0.0.1:8786"):
             pass
     assert parallel.parallel_map(divmod, [(7, 2), (9, 4)], n_jobs=1) == [(3, 1), (2, 1)]
+
+
+def test_one_n_jobs_rule_at_every_entry_point(model, tmp_path, capsys):
+    """joblib's rule everywhere: k workers, -1 every core, -k every core but k-1; 0 (or no
+    integer) is refused in one line, before any work: a study file, --n-jobs, the library."""
+    assert parallel.effective_jobs(-2, 100) == max(parallel.joblib.cpu_count() - 1, 1)
+    study = tmp_path / "s.toml"
+    for n_jobs in (-2, 0):
+        study.write_text(f'model = "{(MODELS / "warren8.toml").as_posix()}"\n'
+                         f'methods = ["greedy"]\nn_jobs = {n_jobs}\n', encoding="utf-8")
+        if n_jobs:
+            assert load_study(study).n_jobs == -2
+            continue
+        with pytest.raises(StudyError, match=r"s\.toml: n_jobs: expected a nonzero integer "
+                                             r".*got 0$"):
+            load_study(study)
+    argv = ["search", str(MODELS / "warren8.toml"), "-u", "1", "--method", "greedy", "--quiet"]
+    assert main([*argv, "--n-jobs", "-2"]) == 0
+    capsys.readouterr()
+    assert main([*argv, "--n-jobs", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--n-jobs: expected a nonzero integer" in err
+    problem = Problem(build_scenarios(model, n_jobs=1), 1)
+    assert search(problem, "greedy", n_jobs=-2).links == search(problem, "greedy", n_jobs=1).links
+    for bad in (0, 1.5, True):
+        with pytest.raises(PlacementError, match="n_jobs: expected a nonzero integer"):
+            search(problem, "greedy", n_jobs=bad)
+    study.write_text(f'model = "{(MODELS / "warren8.toml").as_posix()}"\n'
+                     f'methods = ["greedy"]\n', encoding="utf-8")
+    with pytest.raises(PlacementError, match="n_jobs: expected a nonzero integer"):
+        run_campaign(load_study(study), tmp_path / "out", quiet=True, n_jobs=0)
+    assert not (tmp_path / "out").exists()                                  # before any work
 
 
 def test_vgt_precompute_is_bit_identical_for_one_and_two_jobs():

@@ -61,7 +61,7 @@ def test_minimal_study_takes_the_defaults(tmp_path):
     ('methods = ["ga", "annealing"]\n', 'methods[1]: expected one of ga, exhaustive'),
     ('methods = "ga"\n', 'methods: expected a list, got "ga"'),
     ('seed = 1.5\n', "seed: expected an integer, got 1.5"),
-    ('n_jobs = 0\n', "n_jobs: expected a positive integer or -1"),
+    ('n_jobs = 0\n', "n_jobs: expected a nonzero integer"),
     ('backend = "mpi"\n', 'backend: expected one of loky, threading, dask, got "mpi"'),
     ('methods = ["exhaustive"]\n[ga]\npopulation = 4\n', "ga: settings of a method that"),
     ('[ga]\nmutation = true\n', "ga.mutation: expected a number, got true"),

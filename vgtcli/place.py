@@ -12,7 +12,7 @@ from __future__ import annotations
 from placement.campaign.report.truss_views import VIEWS
 from vgtcore.export import EXPORT_FORMATS
 
-from placement.parallel import BACKENDS
+from placement.parallel import BACKENDS, check_jobs
 
 from vgtcli.console import add_output_flags, emit_json, rod_list
 from vgtcli.errors import UsageError
@@ -101,8 +101,7 @@ def study_with_overrides(args):
 
 def run_place(args) -> None:
     from placement.campaign import run_campaign      # imported when used: the other commands start fast
-    if args.n_jobs is not None and (args.n_jobs == 0 or args.n_jobs < -1):
-        raise UsageError(f"--n-jobs: expected a positive integer or -1, got {args.n_jobs}")
+    check_jobs(args.n_jobs, "--n-jobs")
     if args.force and args.resume:
         raise UsageError("--force and --resume exclude each other")
     export = _export(args.export)

@@ -23,7 +23,7 @@ from vgtcore.correction.direct import OBJECTIVES
 from vgtcore.correction.limits import Limits
 from vgtcore.model import load_model, parse_combination
 
-from placement.parallel import BACKENDS
+from placement.parallel import BACKENDS, check_jobs
 from placement.search import AGGREGATES, METHODS, Problem, build_scenarios, method_options, search
 from placement.search.objective.failures import ROBUSTNESS
 from placement.search.objective.measures import MEASURES, unit
@@ -168,8 +168,7 @@ def _resource_limits(items) -> ResourceLimits:
 def run_search(args) -> None:
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
-    if args.n_jobs is not None and (args.n_jobs == 0 or args.n_jobs < -1):
-        raise UsageError(f"--n-jobs: expected a positive integer or -1, got {args.n_jobs}")
+    check_jobs(args.n_jobs, "--n-jobs")
     options = _options(args.option)
     method_options(args.method, options, prefix=f"--option {args.method}")   # checked first
     resources = _resource_limits(args.limit)

@@ -105,7 +105,7 @@ def run_campaign(study, output=None, resume: bool = False, force: bool = False,
     if refine:
         study = with_refinement(study)
     out = study.output_folder(output)
-    n_jobs = study.n_jobs if n_jobs is None else n_jobs
+    n_jobs = study.n_jobs if n_jobs is None else parallel.check_jobs(n_jobs)
     backend = backend or study.backend
     hashes = input_digests(study)
     settings = {"refine": asdict(study.refine) if study.refine is not None else None}

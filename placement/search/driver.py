@@ -219,10 +219,11 @@ def run(method_class: type[SearchMethod], problem: Problem, options=None, seed=N
     is always saved); ``progress``: a factory ``progress(total, desc)`` of a tqdm-like bar
     (a context manager with ``update(n)``), advanced once per step (with one worker) or
     once per start (with several); ``resources``, ``resource_hint``: see :func:`check_resources`,
-    checked first, with the seed.
+    checked first, with the seed and ``n_jobs`` (:func:`placement.parallel.check_jobs`).
     """
     started = time.perf_counter()
     seq = seed_sequence(seed)
+    parallel.check_jobs(n_jobs)
     check_resources(method_class, problem, method_class.Options() if options is None else options,
                     resources, resource_hint)
     method = method_class(problem, options, n_jobs)

@@ -30,7 +30,7 @@ from placement.campaign.study.types import STUDY_HINT, Configurations, RefineOpt
 from placement.campaign.study.configurations import read_configurations_key
 from placement.campaign.study.limits import KEYS as ACTUATOR_KEYS, read_actuator_keys
 from placement.campaign.study.loads import read_loads, read_monte_carlo
-from placement.parallel import BACKENDS
+from placement.parallel import BACKENDS, check_jobs
 from placement.search.objective.failures import ROBUSTNESS
 from placement.search.objective.batched import AGGREGATES
 from placement.search.options import parse_options
@@ -100,9 +100,7 @@ def study_from_dict(data: dict, path, models: dict | None = None,
     robust = v.choice(data.get("robust", "none"), "robust", ROBUSTNESS)
     methods, options = _methods(v, data)
     seed = v.integer(data.get("seed", 0), "seed", lower=0)
-    n_jobs = v.integer(data.get("n_jobs", 1), "n_jobs")
-    if n_jobs == 0 or n_jobs < -1:
-        v.fail("n_jobs", f"expected a positive integer or -1 (all cores), got {n_jobs}")
+    n_jobs = v.relay("", check_jobs, v.integer(data.get("n_jobs", 1), "n_jobs"))
     backend = v.choice(data.get("backend", "loky"), "backend", BACKENDS)
     storage = v.choice(data.get("storage", "auto"), "storage", STORAGES)
     if storage == "lazy" and "bnb" in methods:
