@@ -11,7 +11,7 @@ from vgtexamples.models import vgt4_configurations, warren
 from vgtcore import load_model
 from placement.search.lower_bounds import PoolBound
 from placement.search.methods.bnb_tree import weakest_pool_order
-from placement.search.driver import drive
+from placement.search.driver import WorstScenario, drive, run
 from placement.search.methods.ga import (GAOptions, GAState, GeneticSearch, evaluation_budget,
                                           screening_order)
 from placement.errors import PlacementError
@@ -137,6 +137,26 @@ def test_ga_is_reproducible_and_resumes_value_for_value(warren8, tmp_path):
     assert again.objective == search(problem, "ga", seed=7, **opts).objective
     assert list(again.history.columns[:5]) == ["start", "iteration", "best", "mean", "evaluations"]
     assert again.history["best"].is_monotonic_decreasing
+
+
+def test_the_worst_scenario_callback_builds_its_objective_once(warren8, monkeypatch):
+    """WorstScenario evaluates the best placement after every generation: on one objective
+    built once per run (building one copies Φ), not one per generation; the β of the worst
+    scenario it records is the best placement's (aggregate max)."""
+    problem = Problem(warren8["energy"], 3)
+    built = []
+    monkeypatch.setattr(Problem, "objective",
+                        lambda self, _build=Problem.objective: built.append(1) or _build(self))
+    counts = {}
+    for generations in (5, 15):
+        built.clear()
+        r = run(GeneticSearch, problem, GAOptions(population=20, generations=generations,
+                                                  stall=None), seed=7, n_jobs=1,
+                callbacks=(WorstScenario(),))
+        counts[generations] = len(built)
+    assert counts[5] == counts[15]
+    assert r.history["worst_beta"].tolist() == pytest.approx(r.history["best"].tolist(),
+                                                             rel=1e-12)
 
 
 def test_screening_order_is_the_union_of_every_scenarios_best():

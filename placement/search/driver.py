@@ -29,6 +29,7 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass, fields
+from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
@@ -69,14 +70,13 @@ class Callback:
 class WorstScenario(Callback):
     """Per step, the worst scenario of the best placement so far and its β (columns
     ``worst_scenario``, a flat scenario index, and ``worst_beta``); not counted as search
-    evaluations."""
+    evaluations (:attr:`SearchMethod.report_objective`)."""
 
     def __init__(self):
         self.rows: list[tuple[int, float]] = []
 
     def __call__(self, method, state) -> None:
-        report = method.problem.objective()
-        ev = report.evaluate(np.asarray(state.best, dtype=np.intp)[None, :], per_scenario=True)
+        ev = method.report_objective.evaluate(np.asarray(state.best, dtype=np.intp)[None, :], per_scenario=True)
         k = int(ev.worst[0])
         self.rows.append((k, float(ev.beta[0].ravel()[k])))
 
@@ -128,6 +128,13 @@ class SearchMethod:
         self.n_jobs = n_jobs
         self.max_steps: int | None = None
         self.objective = problem.objective()
+
+    @cached_property
+    def report_objective(self):
+        """An :class:`~placement.search.objective.batched.Objective` of the problem with its
+        own counters, for what callbacks evaluate (not the search's evaluations); built once,
+        on first use, since building one copies Φ."""
+        return self.problem.objective()
 
     def counted(self, state):
         """``self.objective`` with the evaluation counters of ``state`` (a resumed run
