@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import cached_property
 from typing import ClassVar
 
@@ -331,8 +331,3 @@ def _save(checkpoint, file: str, state, callbacks) -> None:
     for k, cb in enumerate(callbacks):
         arrays.update({f"{_CALLBACK_PREFIX}{k}_{key}": v for key, v in cb.to_arrays().items()})
     checkpoint.save_npz(file, **arrays)
-
-
-def option_names(options_class) -> tuple[str, ...]:
-    """The option names of a method's Options dataclass, in declaration order."""
-    return tuple(f.name for f in fields(options_class))

@@ -29,8 +29,6 @@ from ..validation import brief, positive_float
 
 #: the two limits, by the name a model or study key gives them
 LIMIT_KEYS = ("max_force", "max_stroke")
-#: which limit sets a link's bound: the names reported as ``active_bounds``
-BOUND_KINDS = ("force", "stroke")
 
 
 @dataclass(frozen=True, eq=False)

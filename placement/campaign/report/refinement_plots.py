@@ -17,8 +17,6 @@ from matplotlib.figure import Figure
 from placement.campaign.tables.columns import read_links
 from placement.campaign.report.results_folder import read_table
 
-REFINE_PLOTS = ("refinement.png", "workspace.png")
-
 
 def refine_figures(t) -> dict:
     """``{name: Figure}`` of the refinement plots of the results folder read by ``t`` (a

@@ -49,15 +49,6 @@ def read_configurations(path, model, where: str = "configurations.files",
     return [(name, _node_table(inner, inner.table(data.get("nodes"), "nodes"), model))]
 
 
-def read_coordinates(path, model, where: str = "configurations.files", v=None) -> np.ndarray:
-    """The coordinates (n_nodes, dim) of a file that holds one configuration."""
-    found = read_configurations(path, model, where, v)
-    if len(found) != 1:
-        (v or Checker(Path(path), StudyError)).fail(
-            where, f"{path} holds {len(found)} configurations, expected one")
-    return found[0][1]
-
-
 def _node_table(v: Checker, nodes: dict, model) -> np.ndarray:
     """Coordinates of every node of ``model`` from a ``{node: [x, y(, z)]}`` table."""
     missing = [n for n in model.node_ids if n not in nodes]
