@@ -13,8 +13,9 @@ from vgtcore import SingularStructureError, Statics
 from vgtcore import statics as statics_module
 from vgtexamples.models import mast_arrays, mast_model, mast_supports_and_loads
 from vgtcore.geometry import expanded_rod_vectors
+from vgtcore.linalg import BLOCKED_RHS
 from vgtcore.model import model_from_arrays
-from vgtcore.statics import BLOCKED_RHS, ORDER_LIMIT
+from vgtcore.statics import ORDER_LIMIT
 
 
 def _dense_reference(model):

@@ -33,7 +33,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from .errors import ModelError, SingularStructureError
 from .geometry import expanded_rod_vectors, gram_triplets, rod_lengths, stiffness_matrix
 from .initial_strain import axial_forces
-from .linalg import BLOCKED_RHS, LowerCholesky  # noqa: F401 (BLOCKED_RHS: for batching solves)
+from .linalg import LowerCholesky
 
 #: a pivot below this fraction of its own DOF's diagonal entry of K means a mechanism
 SINGULAR_PIVOT = 1e-10

@@ -27,7 +27,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from vgtcore.correction.influence import CandidateColumns
-from vgtcore.statics import BLOCKED_RHS, Statics
+from vgtcore.linalg import BLOCKED_RHS
+from vgtcore.statics import Statics
 
 #: candidates per cached column block: as many right-hand sides as the band solves of
 #: :mod:`vgtcore.statics` need to switch to level-3 BLAS (a block of fewer is solved column
