@@ -49,6 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vgtcore.correction.bounded import NOISE_TOL, PIVOT_TOL
+
 from placement.errors import PlacementError
 from placement.search.objective.failures import DOWNDATE_TOL, ROBUSTNESS, drop_each, worst_failure
 from placement.search.objective.bounded import BindingItems, binding_items, forces_from_factor
@@ -56,10 +58,6 @@ from placement.search.objective.measures import check_measure, measured
 from placement.search.scenarios import ScenarioSet
 
 AGGREGATES = ("max", "mean")
-#: a Cholesky pivot below this fraction of its own diagonal entry marks a dependent link
-PIVOT_TOL = 1e-10
-#: a pivot below this fraction of the configuration's largest Φ_jj is round-off
-NOISE_TOL = 1e-14
 #: memory bound of one chunk of placements (bytes)
 CHUNK_BYTES = 2 * 2**20
 

@@ -1,7 +1,8 @@
 """The tolerances and sizes of the box QP (:mod:`vgtcore.correction.bounded`), in one place."""
 
 #: a Cholesky pivot not above this fraction of its own diagonal entry marks a dependent link
-#: (as in the batched objective, :mod:`placement`)
+#: (the batched objective of :mod:`placement` imports both: the bounded and the unbounded
+#: correction drop the same links)
 PIVOT_TOL = 1e-10
 #: a pivot below this fraction of the item's largest A_jj is round-off (a link with no effect)
 NOISE_TOL = 1e-14
