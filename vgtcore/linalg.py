@@ -16,8 +16,8 @@ side (a vector) or many (the columns of a matrix). They are made by
 They return ``None`` when the matrix is singular — or, for Cholesky, not positive definite —
 so that a solver can say *why* it stops (a singular position, an indefinite Hessian, a
 mechanism) instead of raising from deep inside. Singular means a pivot below
-:data:`SINGULAR_PIVOT` times the largest one; the statics apply their own test per DOF to
-:meth:`LowerCholesky.pivots` (:mod:`vgtcore.statics`). SuperLU's factor object
+:data:`SINGULAR_PIVOT_RATIO` times the largest one; the statics apply their own test per DOF
+to :meth:`LowerCholesky.pivots` (:mod:`vgtcore.statics`). SuperLU's factor object
 (:func:`scipy.sparse.linalg.splu`) is a :class:`Factor` as it is.
 """
 
@@ -33,8 +33,11 @@ import scipy.sparse.linalg as spla
 from numpy.lib.stride_tricks import as_strided
 from scipy.linalg import lapack
 
-#: a pivot below this fraction of the largest pivot marks a singular matrix
-SINGULAR_PIVOT = 1e-12
+#: a pivot below this fraction of the largest pivot marks a singular matrix: the ratio is
+#: roughly the reciprocal condition number, and below 10⁻¹² (about 10⁴ ε) a solve keeps
+#: fewer than about four correct digits, so a position solver would iterate on round-off
+#: (the statics test each pivot against its own DOF instead: :mod:`vgtcore.statics`)
+SINGULAR_PIVOT_RATIO = 1e-12
 #: right-hand sides from which a band factor is applied block by block (level-3 BLAS)
 BLOCKED_RHS = 32
 #: smallest column block of the band factor in those solves
@@ -186,6 +189,6 @@ class LowerCholesky:
 
 
 def _regular(lo, hi) -> bool:
-    """The smallest pivot ``lo`` is at least SINGULAR_PIVOT times the largest ``hi``, which
-    is finite and positive (NaN fails)."""
-    return lo >= SINGULAR_PIVOT * hi > 0 and hi < math.inf
+    """The smallest pivot ``lo`` is at least SINGULAR_PIVOT_RATIO times the largest ``hi``,
+    which is finite and positive (NaN fails)."""
+    return lo >= SINGULAR_PIVOT_RATIO * hi > 0 and hi < math.inf

@@ -18,7 +18,7 @@ orders of the nodes: reverse Cuthill–McKee, and a sweep along the structure's 
 Many right-hand sides at once are solved block by block with level-3 BLAS
 (:class:`~vgtcore.linalg.LowerCholesky`, from :data:`~vgtcore.linalg.BLOCKED_RHS` of them).
 
-Every pivot is checked against its own DOF's diagonal entry (:data:`SINGULAR_PIVOT`).
+Every pivot is checked against its own DOF's diagonal entry (:data:`MECHANISM_PIVOT`).
 """
 
 from __future__ import annotations
@@ -35,8 +35,13 @@ from .geometry import expanded_rod_vectors, gram_triplets, rod_lengths, stiffnes
 from .initial_strain import axial_forces
 from .linalg import LowerCholesky
 
-#: a pivot below this fraction of its own DOF's diagonal entry of K means a mechanism
-SINGULAR_PIVOT = 1e-10
+#: a pivot below this fraction of its own DOF's diagonal entry of K means a mechanism. The
+#: fraction is what the DOF keeps of its own stiffness once the DOFs before it are
+#: eliminated: below 10⁻¹⁰ it would move 10¹⁰ times as far as its own rods allow, and the
+#: threshold (about 10⁶ ε) leaves room above the round-off a true mechanism's pivot keeps.
+#: Relative to the DOF's own entry, it does not change when rods of very different stiffness
+#: meet (unlike the ratio test of :mod:`vgtcore.linalg`)
+MECHANISM_PIVOT = 1e-10
 #: largest number of free DOFs whose free modes are found by a dense eigen-analysis
 DENSE_MODE_LIMIT = 4000
 #: largest number of unknowns kept in their nodes' own order (dense or band); above, a band order
@@ -146,7 +151,7 @@ class Statics:
 
 
 class _NotPositiveDefinite(Exception):
-    """A pivot failed the test of :data:`SINGULAR_PIVOT`: K_ff is singular (a mechanism)."""
+    """A pivot failed the test of :data:`MECHANISM_PIVOT`: K_ff is singular (a mechanism)."""
 
 
 def _check_pivots(pivots: np.ndarray, diag: np.ndarray):
@@ -155,7 +160,7 @@ def _check_pivots(pivots: np.ndarray, diag: np.ndarray):
     different stiffness meet (it is invariant under diagonal scaling, like :func:`free_modes`).
     The factorization has succeeded, so the pivots, and with them the diagonal, are positive.
     """
-    if not (pivots >= SINGULAR_PIVOT * diag).all():
+    if not (pivots >= MECHANISM_PIVOT * diag).all():
         raise _NotPositiveDefinite
 
 
@@ -296,7 +301,7 @@ def _node_bandwidth(order: np.ndarray, a: np.ndarray, b: np.ndarray) -> int:
     return int(np.abs(rank[a] - rank[b]).max(initial=0))
 
 
-def free_modes(K_ff: sp.spmatrix, tol: float = SINGULAR_PIVOT) -> np.ndarray:
+def free_modes(K_ff: sp.spmatrix, tol: float = MECHANISM_PIVOT) -> np.ndarray:
     """Orthonormal basis (n_free, g) of the numerical null space of a PSD matrix.
 
     The matrix is first scaled by its diagonal so that ``tol`` is relative.
