@@ -34,10 +34,9 @@ class Problem:
     mapping component name → limit (components not named are free); rods in no component
     are never limited; ``robust``: ``"none"``, or ``"one-failure"`` — a placement is worth
     the worst over the loss of any one of its links (every method optimizes what
-    :meth:`objective` returns, so every method honours it).
-    are never limited. ``measure``: what is aggregated, ``"ratio"`` (β) or ``"residual"``
-    (:mod:`placement.search.objective.measures`). Force and stroke limits come with the scenario set
-    (``scenarios.bounds``).
+    :meth:`objective` returns, so every method honours it); ``measure``: what is aggregated,
+    ``"ratio"`` (β) or ``"residual"`` (:mod:`placement.search.objective.measures`). Force and
+    stroke limits come with the scenario set (``scenarios.bounds``).
     """
 
     scenarios: ScenarioSet
