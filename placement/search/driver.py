@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
@@ -69,14 +70,13 @@ class Callback:
 class WorstScenario(Callback):
     """Per step, the worst scenario of the best placement so far and its β (columns
     ``worst_scenario``, a flat scenario index, and ``worst_beta``); not counted as search
-    evaluations."""
+    evaluations (:attr:`SearchMethod.report_objective`)."""
 
     def __init__(self):
         self.rows: list[tuple[int, float]] = []
 
     def __call__(self, method, state) -> None:
-        report = method.problem.objective()
-        ev = report.evaluate(np.asarray(state.best, dtype=np.intp)[None, :], per_scenario=True)
+        ev = method.report_objective.evaluate(np.asarray(state.best, dtype=np.intp)[None, :], per_scenario=True)
         k = int(ev.worst[0])
         self.rows.append((k, float(ev.beta[0].ravel()[k])))
 
@@ -128,6 +128,13 @@ class SearchMethod:
         self.n_jobs = n_jobs
         self.max_steps: int | None = None
         self.objective = problem.objective()
+
+    @cached_property
+    def report_objective(self):
+        """An :class:`~placement.search.objective.batched.Objective` of the problem with its
+        own counters, for what callbacks evaluate (not the search's evaluations); built once,
+        on first use, since building one copies Φ."""
+        return self.problem.objective()
 
     def counted(self, state):
         """``self.objective`` with the evaluation counters of ``state`` (a resumed run
@@ -220,10 +227,11 @@ def run(method_class: type[SearchMethod], problem: Problem, options=None, seed=N
     is always saved); ``progress``: a factory ``progress(total, desc)`` of a tqdm-like bar
     (a context manager with ``update(n)``), advanced once per step (with one worker) or
     once per start (with several); ``resources``, ``resource_hint``: see :func:`check_resources`,
-    checked first, with the seed.
+    checked first, with the seed and ``n_jobs`` (:func:`placement.parallel.check_jobs`).
     """
     started = time.perf_counter()
     seq = seed_sequence(seed)
+    parallel.check_jobs(n_jobs)
     check_resources(method_class, problem, method_class.Options() if options is None else options,
                     resources, resource_hint)
     method = method_class(problem, options, n_jobs)
@@ -324,8 +332,3 @@ def _save(checkpoint, file: str, state, callbacks) -> None:
     for k, cb in enumerate(callbacks):
         arrays.update({f"{_CALLBACK_PREFIX}{k}_{key}": v for key, v in cb.to_arrays().items()})
     checkpoint.save_npz(file, **arrays)
-
-
-def option_names(options_class) -> tuple[str, ...]:
-    """The option names of a method's Options dataclass, in declaration order."""
-    return tuple(f.name for f in fields(options_class))
