@@ -20,7 +20,7 @@ import placement.campaign.runner as runner
 from placement.campaign import study_from_dict
 from placement.errors import LimitError
 from placement.search import Problem, build_scenarios, search
-from placement.search.resources import ResourceLimits
+from placement.search.resources import Resources
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "studies" / "models"
@@ -348,10 +348,10 @@ def test_each_limit_refuses_with_the_number_and_a_raised_limit_runs(tmp_path, ca
 
 def test_the_library_and_the_command_line_raise_limits_their_own_way(capsys):
     problem = Problem(build_scenarios(load_model(WARREN), n_jobs=1), 2)
-    with pytest.raises(LimitError, match=r"Limits\(population=\.\.\.\)"):
-        search(problem, "ga", seed=0, population=30, resources=ResourceLimits(population=10))
+    with pytest.raises(LimitError, match=r"Resources\(population=\.\.\.\)"):
+        search(problem, "ga", seed=0, population=30, resources=Resources(population=10))
     r = search(problem, "ga", seed=0, population=30, generations=2,
-               resources=ResourceLimits(population=30))
+               resources=Resources(population=30))
     assert r.u == 2
     refused(capsys, "search", WARREN, "-u", "2", "--option", "population=30",
             "--limit", "population=10", words=("--limit population=N",))
@@ -386,7 +386,7 @@ def test_the_study_format_example_with_its_resources_table_reads(tmp_path):
     text = (ROOT / "docs" / "study-format.md").read_text(encoding="utf-8")
     block = text.split("```toml\n", 1)[1].split("```", 1)[0]
     s = study_from_dict(tomllib.loads(block), ROOT / "studies" / "example.toml")
-    assert s.resources == ResourceLimits(configurations=200_000, population=100_000)
+    assert s.resources == Resources(configurations=200_000, population=100_000)
     assert s.configurations.count == 2 * 2 * 2        # the grid of the example
 
 

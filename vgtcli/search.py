@@ -28,7 +28,7 @@ from placement.search import AGGREGATES, METHODS, Problem, build_scenarios, meth
 from placement.search.objective.failures import ROBUSTNESS
 from placement.search.objective.measures import MEASURES, unit
 from placement.search.requirement import meets, smallest_u
-from placement.search.resources import RESOURCE_KEYS, ResourceLimits
+from placement.search.resources import RESOURCE_KEYS, Resources
 
 from vgtcli.console import add_limit_arguments, add_output_flags, emit_json, positive_number, rod_list
 from vgtcli.errors import UsageError
@@ -146,8 +146,8 @@ def _failures(problem: Problem, r) -> dict:
     return {"intact": intact, "lost": dict(zip(links, lost.tolist()))}
 
 
-def _resource_limits(items) -> ResourceLimits:
-    """``KEY=N`` arguments as :class:`~placement.search.resources.ResourceLimits` (positive
+def _resource_limits(items) -> Resources:
+    """``KEY=N`` arguments as :class:`~placement.search.resources.Resources` (positive
     integers)."""
     values = {}
     for item in items:
@@ -162,7 +162,7 @@ def _resource_limits(items) -> ResourceLimits:
         if number < 1 or not sep:
             raise UsageError(f"--limit {item!r}: expected a positive number")
         values[key] = number
-    return ResourceLimits(**values)
+    return Resources(**values)
 
 
 def run_search(args) -> None:

@@ -35,7 +35,7 @@ import numpy as np
 
 from placement import parallel
 from placement.errors import PlacementError
-from placement.search.resources import LIBRARY_HINT, Demand, ResourceLimits, check_demand
+from placement.search.resources import LIBRARY_HINT, Demand, Resources, check_demand
 from placement.search.problem import Problem
 from placement.search.result import HISTORY_COLUMNS, SearchResult, make_result
 from placement.search.state import RunState
@@ -190,24 +190,24 @@ def seed_sequence(seed) -> np.random.SeedSequence:
 
 
 def check_resources(method_class: type[SearchMethod], problem: Problem, options,
-                    resources: ResourceLimits | None = None, hint: str = LIBRARY_HINT) -> None:
+                    resources: Resources | None = None, hint: str = LIBRARY_HINT) -> None:
     """Refuse a run of ``method_class`` with ``options`` on ``problem`` that asks for more
     than ``resources`` allow (:mod:`placement.search.resources`; default
-    :class:`ResourceLimits`)."""
+    :class:`Resources`)."""
     sc = problem.scenarios
     try:
         demand = method_class.demand(options, problem.u, sc.n_candidates, sc.n_configurations,
                                      sc.n_loads)
     except PlacementError as exc:                     # a method's own limit (exhaustive's)
         raise type(exc)(f"{sc.source}: {exc}") from None
-    check_demand(method_class.name, demand, sc.n_scenarios, resources or ResourceLimits(), hint,
+    check_demand(method_class.name, demand, sc.n_scenarios, resources or Resources(), hint,
                  sc.source)
 
 
 def run(method_class: type[SearchMethod], problem: Problem, options=None, seed=None,
         n_jobs=None, checkpoint=None, name: str = "run", every: int = 1,
         callbacks: tuple[Callback, ...] = (), progress=None,
-        resources: ResourceLimits | None = None,
+        resources: Resources | None = None,
         resource_hint: str = LIBRARY_HINT) -> SearchResult:
     """Drive ``method_class`` on ``problem`` to its result (see the module docstring).
 

@@ -19,7 +19,7 @@ from contextlib import nullcontext
 from placement.errors import PlacementError
 from placement.parallel import backend as parallel_backend
 from placement.search.driver import Callback, SearchMethod, run
-from placement.search.resources import LIBRARY_HINT, ResourceLimits
+from placement.search.resources import LIBRARY_HINT, Resources
 from placement.search.methods.baselines import Greedy, GreedySwap, RandomSearch
 from placement.search.methods.bnb import BranchAndBound
 from placement.search.methods.exhaustive import Exhaustive
@@ -51,7 +51,7 @@ def method_options(name: str, values: dict, prefix: str | None = None,
 
 def search(problem: Problem, method: str = "ga", seed=None, n_jobs=None, backend: str | None = None,
            scheduler: str | None = None, callbacks: tuple[Callback, ...] = (),
-           progress=None, resources: ResourceLimits | None = None,
+           progress=None, resources: Resources | None = None,
            resource_hint: str = LIBRARY_HINT,
            **options) -> SearchResult:
     """Run ``method`` on ``problem`` and return its :class:`SearchResult`.

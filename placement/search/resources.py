@@ -1,4 +1,5 @@
-"""ResourceLimits on what one study or search may ask for, checked before any work starts.
+"""The limits on what one study or search may ask for (:class:`Resources`), checked before
+any work starts.
 
 A slip of the keyboard can ask for a grid of 10⁹ configurations, a GA population of 10¹⁰ or
 10¹² random samples: hours of work or terabytes of memory before anything fails. So every
@@ -20,9 +21,9 @@ memory         bytes of the largest array a run allocates                   half
 
 A method states what a run of it asks for in :meth:`SearchMethod.demand
 <placement.search.driver.SearchMethod.demand>` (a :class:`Demand`), from its options and the
-problem's sizes alone; :func:`check_demand` compares it with the :class:`ResourceLimits`. Raise a
+problem's sizes alone; :func:`check_demand` compares it with the :class:`Resources`. Raise a
 limit in a study file's ``[resources]`` table, with ``vgt search --limit KEY=VALUE``, or with
-``ResourceLimits(KEY=VALUE)`` in the library.
+``Resources(KEY=VALUE)`` in the library.
 """
 
 from __future__ import annotations
@@ -35,11 +36,11 @@ from placement.search.scenarios import human_bytes
 
 #: how a limit is raised, by default (the library's wording; study files and the command
 #: line give their own)
-LIBRARY_HINT = "ResourceLimits({key}=...)"
+LIBRARY_HINT = "Resources({key}=...)"
 
 
 @dataclass(frozen=True)
-class ResourceLimits:
+class Resources:
     """The limits (module docstring); ``memory`` None: half of the free memory."""
 
     configurations: int = 100_000
@@ -56,8 +57,8 @@ class ResourceLimits:
         return free // 2 if free else None
 
 
-#: the keys of :class:`ResourceLimits`, in order
-RESOURCE_KEYS = tuple(f.name for f in fields(ResourceLimits))
+#: the keys of :class:`Resources`, in order
+RESOURCE_KEYS = tuple(f.name for f in fields(Resources))
 
 
 @dataclass(frozen=True)
@@ -83,32 +84,32 @@ def refuse(key: str, asked: str, limit: str, hint: str = LIBRARY_HINT, source: s
                      f"{limit} (raise it with {hint.format(key=key)})")
 
 
-def check_count(key: str, number: int, what: str, limits: ResourceLimits, hint: str = LIBRARY_HINT,
+def check_count(key: str, number: int, what: str, resources: Resources, hint: str = LIBRARY_HINT,
                 source: str = "") -> None:
     """``number`` of ``what`` (e.g. "configurations") against limit ``key``."""
-    limit = getattr(limits, key)
+    limit = getattr(resources, key)
     if number > limit:
         refuse(key, f"{human(number)} {what}", human(limit), hint, source)
 
 
-def check_demand(name: str, demand: Demand, n_scenarios: int, limits: ResourceLimits,
+def check_demand(name: str, demand: Demand, n_scenarios: int, resources: Resources,
                  hint: str = LIBRARY_HINT, source: str = "") -> None:
     """A run of method ``name`` asking for ``demand`` on ``n_scenarios`` scenarios, against
-    ``limits``: its counts, its evaluation budget (× the scenarios) and its memory."""
+    ``resources``: its counts, its evaluation budget (× the scenarios) and its memory."""
     for key, number in demand.counts.items():
         what = {"population": "placements per generation",
                 "samples": "random placements"}.get(key, key)
-        check_count(key, number, f"{what} ({name}.{key})", limits, hint, source)
+        check_count(key, number, f"{what} ({name}.{key})", resources, hint, source)
     if demand.evaluations is not None:
         total = demand.evaluations * n_scenarios
-        if total > limits.evaluations:
+        if total > resources.evaluations:
             refuse("evaluations", f"{name} would evaluate up to {human(total)} placement × "
                    f"scenario pairs ({human(demand.evaluations)} placements × {n_scenarios} "
-                   f"scenarios)", human(limits.evaluations), hint, source)
+                   f"scenarios)", human(resources.evaluations), hint, source)
     size, what = demand.memory
-    budget = limits.memory_bytes()
+    budget = resources.memory_bytes()
     if budget is not None and size > budget:
-        limit = human_bytes(budget) + ("" if limits.memory is not None
+        limit = human_bytes(budget) + ("" if resources.memory is not None
                                        else " (half the free memory)")
         refuse("memory", f"{name} would hold {human_bytes(size)} in one array ({what})",
                limit, hint, source)

@@ -25,7 +25,7 @@ from placement.campaign.study.coordinates import read_configurations, read_table
 from placement.campaign.study.designs import (DESIGNS, ActuatorBox, box_settings, snake,
                                         trajectory_points)
 from placement.campaign.study.types import STUDY_HINT, Configurations
-from placement.search.resources import ResourceLimits, check_count
+from placement.search.resources import Resources, check_count
 
 #: the ways to give configurations (exactly one in a [configurations] table)
 CONFIG_KINDS = ("files", "grid", "sequence", "trajectory", "sampling")
@@ -36,7 +36,7 @@ UNREACHABLE = ("error", "skip")
 
 
 def read_configurations_key(v, spec, model, reduced, base, seed: int,
-                            limits: ResourceLimits) -> tuple[Configurations, list[Path]]:
+                            resources: Resources) -> tuple[Configurations, list[Path]]:
     """The ``[configurations]`` table (none: the model's own geometry) and the files it
     names; ``v``: the study's :class:`~vgtcore.validation.Checker`."""
     if spec is None:
@@ -62,7 +62,7 @@ def read_configurations_key(v, spec, model, reduced, base, seed: int,
         items = v.list(spec["files"], f"{where}.files")
         if not items:
             v.fail(f"{where}.files", "give at least one node-coordinate file")
-        _check_count(v, len(items), "node-coordinate files", limits)
+        _check_count(v, len(items), "node-coordinate files", resources)
         paths = [v.path(p, f"{where}.files[{k}]", base) for k, p in enumerate(items)]
         coords, sources = [], []
         for k, (p, item) in enumerate(zip(paths, items)):
@@ -72,24 +72,24 @@ def read_configurations_key(v, spec, model, reduced, base, seed: int,
         return Configurations("files", files=tuple(paths), coordinates=tuple(coords),
                               sources=tuple(sources)), paths
     if kind == "grid":
-        settings, box = _grid(v, spec["grid"], solver, limits)
+        settings, box = _grid(v, spec["grid"], solver, resources)
         return Configurations("grid", settings=settings, box=box,
                               unreachable=unreachable), []
     if kind == "sampling":
-        return replace(_sampling(v, spec, solver, seed, limits), unreachable=unreachable), []
+        return replace(_sampling(v, spec, solver, seed, resources), unreachable=unreachable), []
     if kind == "sequence":
         items = v.list(spec["sequence"], f"{where}.sequence")
         if not items:
             v.fail(f"{where}.sequence", "give at least one setting")
-        _check_count(v, len(items), "settings in the sequence", limits)
+        _check_count(v, len(items), "settings in the sequence", resources)
         settings = tuple(_setting(v, s, solver, f"{where}.sequence[{k}]")
                          for k, s in enumerate(items))
         return Configurations("sequence", settings=settings, unreachable=unreachable), []
-    configs, files = _trajectory(v, spec["trajectory"], solver, base, seed, limits)
+    configs, files = _trajectory(v, spec["trajectory"], solver, base, seed, resources)
     return replace(configs, unreachable=unreachable), files
 
 
-def _sampling(v, spec, model, seed: int, limits: ResourceLimits) -> Configurations:
+def _sampling(v, spec, model, seed: int, resources: Resources) -> Configurations:
     """``sampling = "grid" | "sobol" | "lhs"`` with ``n`` (and ``seed``) over the actuators'
     stroke box, or over ``box = { a1 = [lo, hi], ... }`` where given
     (:mod:`placement.campaign.study.designs`)."""
@@ -102,7 +102,7 @@ def _sampling(v, spec, model, seed: int, limits: ResourceLimits) -> Configuratio
     if box.dim == 0:
         v.fail(f"{where}.box", "every actuator is held at one length: nothing to sample")
     count = n ** box.dim if design == "grid" else n
-    _check_count(v, count, f"configurations in the {design} design", limits)
+    _check_count(v, count, f"configurations in the {design} design", resources)
     start = model.lengths[model.rod_indices(box.actuators)]
     settings = box_settings(box, design, n, seed, np.clip(start, box.lower, box.upper))
     return Configurations("sampling", settings=settings, design=design, seed=seed, box=box)
@@ -161,9 +161,9 @@ def _length(v, model, i: int, value, where: str) -> float:
     return x
 
 
-def _grid(v, spec, model, limits: ResourceLimits) -> tuple[tuple[dict, ...], ActuatorBox]:
+def _grid(v, spec, model, resources: Resources) -> tuple[tuple[dict, ...], ActuatorBox]:
     """Cartesian product of per-actuator values, in boustrophedon order (one step apart),
-    and the box it spans; its size is checked against ``limits.configurations`` before any
+    and the box it spans; its size is checked against ``resources.configurations`` before any
     value is made."""
     where = "configurations.grid"
     v.table(spec, where)
@@ -173,7 +173,7 @@ def _grid(v, spec, model, limits: ResourceLimits) -> tuple[tuple[dict, ...], Act
             for rid, values in spec.items()}
     counts = [n for n, _ in axes.values()]
     _check_count(v, math.prod(counts), "configurations in the grid ("
-                 + " × ".join(f"{n:,}" for n in counts) + ")", limits)
+                 + " × ".join(f"{n:,}" for n in counts) + ")", resources)
     values = {rid: make() for rid, (_, make) in axes.items()}
     box = ActuatorBox.from_ranges({r: (min(x), max(x)) for r, x in values.items()})
     return tuple(dict(zip(values, combo)) for combo in snake(list(values.values()))), box
@@ -199,10 +199,11 @@ def _grid_axis(v, model, rid: str, values, where: str):
     return len(lengths), lambda: lengths
 
 
-def _check_count(v, number: int, what: str, limits: ResourceLimits) -> None:
-    """``number`` configurations against ``limits.configurations`` (a LimitError naming the
+def _check_count(v, number: int, what: str, resources: Resources) -> None:
+    """``number`` configurations against ``resources.configurations`` (a LimitError naming the
     study file)."""
-    check_count("configurations", number, what, limits, STUDY_HINT, f"{v.source}: configurations")
+    check_count("configurations", number, what, resources, STUDY_HINT,
+                f"{v.source}: configurations")
 
 
 def _setting(v, spec, model, where: str) -> dict:
@@ -214,7 +215,7 @@ def _setting(v, spec, model, where: str) -> dict:
 
 
 def _trajectory(v, spec, model, base, seed: int,
-                limits: ResourceLimits) -> tuple[Configurations, list[Path]]:
+                resources: Resources) -> tuple[Configurations, list[Path]]:
     """Targets of ``node``: inline ``points``, or a ``file`` (CSV with columns x, y(, z), or
     TOML/JSON with a ``points`` list); with ``sampling`` and ``n``, n targets of that design
     on the polyline through them."""
@@ -236,11 +237,11 @@ def _trajectory(v, spec, model, base, seed: int,
         files = [v.path(spec["file"], f"{where}.file", base)]
         targets = _trajectory_file(v, files[0], node, model)
     if "sampling" not in spec:
-        _check_count(v, len(targets), "points in the trajectory", limits)
+        _check_count(v, len(targets), "points in the trajectory", resources)
         return Configurations("trajectory", targets=targets), files
     design = v.choice(spec["sampling"], f"{where}.sampling", DESIGNS)
     n, seed = _design_size(v, spec, design, where, seed)
-    _check_count(v, n, f"points of the {design} design on the trajectory", limits)
+    _check_count(v, n, f"points of the {design} design on the trajectory", resources)
     if len(targets) < 2:
         v.fail(where, "sampling a trajectory needs at least two points (a polyline)")
     points = trajectory_points([t[node] for t in targets], design, n, seed)

@@ -35,7 +35,7 @@ from placement.parallel import BACKENDS
 from placement.search.objective.failures import ROBUSTNESS
 from placement.search.objective.batched import AGGREGATES
 from placement.search.options import parse_options
-from placement.search.resources import RESOURCE_KEYS, ResourceLimits, check_demand
+from placement.search.resources import RESOURCE_KEYS, Resources, check_demand
 from placement.search.registry import METHODS, method_options
 from placement.search.scenarios import STORAGES, choose_storage
 
@@ -230,7 +230,7 @@ def _refine(v, spec, aggregate: str, configs: Configurations,
         v.fail(where, "refinement searches the actuator box of the configurations: give a "
                       "grid or a sampling design over at least one actuator")
     return parse_options(RefineOptions, table, f"{v.source}: refine", StudyError)
-def _resource_limits(v, spec) -> ResourceLimits:
+def _resource_limits(v, spec) -> Resources:
     """The ``[resources]`` table: each a positive integer (``memory`` in bytes, a number)."""
     v.table(spec, "resources")
     v.keys(spec, set(RESOURCE_KEYS), "resources")
@@ -240,11 +240,11 @@ def _resource_limits(v, spec) -> ResourceLimits:
             values[key] = int(v.number(value, "resources.memory", lower=1))
         else:
             values[key] = v.integer(value, f"resources.{key}", lower=1)
-    return ResourceLimits(**values)
+    return Resources(**values)
 
 
 def _check_demands(v, methods, options: dict, links, n_candidates: int, M: int, L: int,
-                   storage: str, limits: ResourceLimits) -> None:
+                   storage: str, limits: Resources) -> None:
     """Every run of the study and its scenario set against the limits and the free memory,
     before any work (a :class:`LimitError` or :class:`PlacementError` naming the file)."""
     with warnings.catch_warnings():

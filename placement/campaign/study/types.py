@@ -47,7 +47,7 @@ from vgtcore.correction.limits import Limits
 
 from placement.errors import StudyError
 from placement.campaign.study.designs import ActuatorBox
-from placement.search.resources import ResourceLimits
+from placement.search.resources import Resources
 from placement.search.options import check_options, option
 
 #: how a study file raises a resource limit (:mod:`placement.search.resources`)
@@ -169,7 +169,7 @@ class Study:
     max_per_component: int | dict | None = None
     robust: str = "none"
     monte_carlo: dict = field(default_factory=lambda: {"samples": 2000, "quantile": 0.95})
-    resources: ResourceLimits = field(default_factory=ResourceLimits)
+    resources: Resources = field(default_factory=Resources)
     inputs: tuple[Path, ...] = field(default=())
     export: tuple[str, ...] = ()
     document: dict = field(default_factory=dict, repr=False)
