@@ -205,6 +205,34 @@ def test_bad_requests_are_refused(truss):
         correct(truss, "F1", ("D1",), "volume")
 
 
+def test_an_objective_kind_is_one_object_named_as_files_name_it(truss):
+    """The name in, the kind out (the kind itself too); an unknown name is one line; a kind
+    pickled comes back as the same object; the kind or its name correct alike."""
+    import pickle
+
+    from vgtcore.correction.kinds import COMPONENT, OBJECTIVE_KINDS, POINTS, objective_kind
+    from vgtcore.model.units import SI
+
+    assert list(OBJECTIVE_KINDS) == ["energy", "points", "component"]
+    assert all(objective_kind(name) is kind and objective_kind(kind) is kind
+               and pickle.loads(pickle.dumps(kind)) is kind
+               for name, kind in OBJECTIVE_KINDS.items())
+    with pytest.raises(ModelError, match=r"^unknown objective 'volume' \(use energy, points, "
+                                         r"component\)$"):
+        objective_kind("volume")
+    with pytest.raises(ModelError, match="unknown objective"):
+        objective_kind(["points"])
+    by_name, by_kind = correct(truss, "F1", ("D1", "T2"), "component"), \
+        correct(truss, "F1", ("D1", "T2"), COMPONENT)
+    assert by_kind.objective == "component" and by_kind.beta == by_name.beta
+    bare = Statics(model_from_dict({**model_to_dict(truss.model), "precision_points": []}))
+    assert POINTS.lacks(bare.model) and not POINTS.lacks(truss.model)
+    with pytest.raises(ModelError, match=r"the points objective needs precision points$"):
+        correct(bare, "F1", ("D1",), POINTS)
+    assert (POINTS.form_unit(SI), POINTS.residual_unit(SI), COMPONENT.residual_unit(SI)) == \
+        ("m²", "m", "J")
+
+
 def test_a_link_that_does_not_move_the_points_gets_no_force():
     """warren8 is statically determinate: a stroke of v4 moves T4 only, not B3 or B5."""
     from pathlib import Path

@@ -10,7 +10,8 @@ import math
 
 import numpy as np
 
-from vgtcore.correction.direct import OBJECTIVES, correct
+from vgtcore.correction.direct import correct
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
 from vgtcore.kinematics import mobility
 from vgtcore.correction.limits import Limits
 from vgtcore.model import DIRECTIONS, load_model, parse_combination
@@ -37,7 +38,7 @@ def register(sub) -> None:
     p.add_argument("model")
     p.add_argument("--case", required=True, help=CASE_HELP)
     p.add_argument("--links", required=True, help=LINKS_HELP)
-    p.add_argument("--objective", choices=OBJECTIVES, default="energy")
+    p.add_argument("--objective", choices=OBJECTIVE_KINDS, default="energy")
     p.add_argument("--samples", type=int, default=2000,
                    help="random cases: Monte Carlo realizations beside the closed form")
     p.add_argument("--seed", type=int, default=0, help="random cases: seed of the Monte Carlo")
@@ -207,7 +208,7 @@ def run_correct(args) -> None:
         return
     print(f"load case {args.case}, objective {res.objective}: beta = {res.beta:.6g} "
           f"(residual {res.energy_after:.6g} of {res.energy_before:.6g}"
-          f" {model.units.length + '²' if res.objective == 'points' else model.units.energy})")
+          f" {OBJECTIVE_KINDS[res.objective].form_unit(model.units)})")
     units = model.units
     force, stroke = f"force ({units.force})", f"stroke ({units.length})"
     if res.bounds is None:

@@ -19,7 +19,7 @@ import tomllib
 
 from tqdm import tqdm
 
-from vgtcore.correction.direct import OBJECTIVES
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
 from vgtcore.correction.limits import Limits
 from vgtcore.model import load_model, parse_combination
 
@@ -40,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("model", help="model file (.toml or .json)")
     p.add_argument("-u", type=int, required=True, help="number of active links (with "
                    "--require: the most links tried, from 1 up)")
-    p.add_argument("--objective", choices=OBJECTIVES, default="energy")
+    p.add_argument("--objective", choices=OBJECTIVE_KINDS, default="energy")
     p.add_argument("--aggregate", choices=AGGREGATES, default="max",
                    help="worst case (max) or mean over the scenarios")
     p.add_argument("--measure", choices=MEASURES, default="ratio",

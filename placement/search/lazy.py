@@ -44,7 +44,8 @@ class LazyPhi:
     """Φ (M, c, c) of M configurations over c candidates, computed block by block.
 
     ``models``: the M configuration :class:`~vgtcore.model.Model` s; ``rods``: the c
-    candidate rod indices; ``objective``: ``"energy"``, ``"points"`` or ``"component"``;
+    candidate rod indices; ``objective``: the objective kind's name (``"energy"``, ``"points"``
+    or ``"component"``, :mod:`vgtcore.correction.kinds`);
     ``diagonal`` (M, c): Φ_jj (from :func:`diagonal_blocks`, the same block computation);
     ``cache_bytes``: memory of the block cache (default: a quarter of the free memory, in
     each process; at least :data:`MIN_SLOTS` blocks, never more than Φ has).

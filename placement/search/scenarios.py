@@ -2,7 +2,7 @@
 
 A placement problem is posed over scenarios s = (m, l): configuration m is the full model at
 one position (same topology, other node coordinates), load set l a force vector. In each
-configuration the stiffness matrix is factorized once (eq 1) and the chosen objective —
+configuration the stiffness matrix is factorized once (eq 1) and the chosen objective kind —
 whole-structure energy (eqs 22-27), precision points (eqs 28-30) or component-wise energy
 (eqs 2-27) — is reduced to its fast form (:class:`vgtcore.correction.influence.QuadraticForm`)
 
@@ -46,11 +46,11 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from vgtcore.correction.bounded import box_qp
-from vgtcore.correction.direct import OBJECTIVES
 from vgtcore.errors import ModelError, VGTError
 from vgtcore.correction.influence import Influence, QuadraticForm
 from vgtcore.errors import NothingToCorrect
 from vgtcore.correction.initial_residual import check_initial_residual, load_set_vector
+from vgtcore.correction.kinds import ObjectiveKind, objective_kind
 from vgtcore.correction.load_columns import load_columns
 from vgtcore.correction.limits import Limits
 from vgtcore.model import Model
@@ -77,6 +77,7 @@ class ScenarioStorageWarning(UserWarning):
 class ScenarioSet:
     """The quadratic forms of M configurations × L load sets over c candidate rods.
 
+    ``objective``: the objective kind's name (:mod:`vgtcore.correction.kinds`).
     ``Phi`` (M, c, c), ``g`` (M, C, c), ``twoV`` (M, L): the form of
     :class:`~vgtcore.correction.influence.QuadraticForm` per configuration; ``Phi`` is an array or a
     :class:`~placement.search.lazy.LazyPhi` (``lazy``). Labels: ``configurations``
@@ -348,17 +349,16 @@ def _columns(model: Model, name: str, spec) -> tuple[np.ndarray, np.ndarray]:
     return mean, cols.error_forces(model)
 
 
-def _check_pooled(model: Model, objective: str, names, influence, twoV: np.ndarray,
+def _check_pooled(model: Model, kind: ObjectiveKind, names, influence, twoV: np.ndarray,
                   sets: np.ndarray, firsts) -> None:
     """A load set pooled from columns (random errors) leaves something to correct: its E[2V]
     is finite and positive; a fixed set among them has the checks of a single load
     (:func:`vgtcore.correction.initial_residual.check_initial_residual`)."""
-    dofs = model.precision_dofs()[0] if objective == "points" else None
     for name, total, (first, width) in zip(names, sets, firsts):
         if width == 0:
-            check_initial_residual(model, objective, [name], influence.F[:, first:first + 1],
+            check_initial_residual(model, kind, [name], influence.F[:, first:first + 1],
                                    influence.delta[:, first:first + 1],
-                                   twoV[first:first + 1], dofs)
+                                   twoV[first:first + 1])
         elif not np.isfinite(total):
             raise NothingToCorrect(f"{model.source}: load set {name!r}: its expected initial "
                                    f"residual overflows (E[2V] = {total}): check the model's "
@@ -368,19 +368,20 @@ def _check_pooled(model: Model, objective: str, names, influence, twoV: np.ndarr
                                    f"residual is zero (E[2V] = {total:.3g}): nothing to correct")
 
 
-def column_layout(model: Model, loads: dict, objective: str) -> tuple[int, ...]:
+def column_layout(model: Model, loads: dict, objective: str | ObjectiveKind) -> tuple[int, ...]:
     """The error columns kept for each load set (0 for a fixed one): its independent errors,
-    at most the rank of the objective's measure — the free DOFs (energy, component: the
-    measure is a function of δ), the corrected DOFs (points) — so that the compression of
+    at most the rank of the objective kind's measure — the free DOFs (energy, component: the
+    measure is a function of δ), the corrected DOFs (points;
+    :meth:`~vgtcore.correction.kinds.ObjectiveKind.measure_rank`) — so that the compression of
     :func:`vgtcore.correction.random_errors.principal_columns` is exact. The same for every configuration
     (it depends on the topology, the supports and the spec only)."""
-    rank = model.precision_dofs()[0].size if objective == "points" else model.free_dofs.size
+    rank = objective_kind(objective).measure_rank(model)
     return tuple(min(load_columns(model, spec).n_errors, rank) if isinstance(spec, dict) else 0
                  for spec in loads.values())
 
 
 def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: dict,
-                        objective: str, lazy: bool, layout: tuple[int, ...]):
+                        kind: ObjectiveKind, lazy: bool, layout: tuple[int, ...]):
     """(Phi, g (C, c), twoV (L,)) of one configuration — Φ_jj (c,) instead of Φ when ``lazy``,
     computed block by block as :class:`~placement.search.lazy.LazyPhi` does (a joblib task:
     reads its arguments only). Load set l is its mean column then its error columns,
@@ -395,29 +396,29 @@ def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: 
         pooled = any(errors.shape[1] for _, errors in parts)
         influence = Influence(statics, candidates, forces, check=not pooled)
         if lazy:
-            Phi = diagonal = diagonal_blocks(influence.columns(objective))
-            g, twoV = influence.load_terms(objective, diagonal)
+            Phi = diagonal = diagonal_blocks(influence.columns(kind))
+            g, twoV = influence.load_terms(kind, diagonal)
         else:
-            form = influence.form(objective)
+            form = influence.form(kind)
             Phi, g, twoV = form.Phi, form.g, form.twoV
         if not pooled:
             return Phi, g, twoV
         blocks, sets, first, firsts = [], np.empty(len(parts)), 0, []
         for l, ((_, errors), width) in enumerate(zip(parts, layout)):
             J = np.arange(first + 1, first + 1 + errors.shape[1])
-            kept, total = principal_columns(g[J], influence.load_gram(objective, J), width)
+            kept, total = principal_columns(g[J], influence.load_gram(kind, J), width)
             blocks += [g[first:first + 1], kept]
             sets[l] = twoV[first] + total
             firsts.append((first, J.size))
             first = J[-1] + 1 if J.size else first + 1
-        _check_pooled(model, objective, tuple(loads), influence, twoV, sets, firsts)
+        _check_pooled(model, kind, tuple(loads), influence, twoV, sets, firsts)
     except VGTError as exc:
         raise type(exc)(f"configuration {name!r}: {exc}") from None
     return Phi, np.concatenate(blocks), sets
 
 
-def _configuration_forms(names, models, candidates: np.ndarray, loads: dict, objective: str,
-                         lazy: bool = False, layout: tuple[int, ...] = ()):
+def _configuration_forms(names, models, candidates: np.ndarray, loads: dict,
+                         kind: ObjectiveKind, lazy: bool = False, layout: tuple[int, ...] = ()):
     """(Phi or Φ_jj, g, twoV) of several configurations, stacked (one joblib task).
 
     BLAS runs on one thread here, in the main process as in every worker: a multi-threaded
@@ -425,7 +426,7 @@ def _configuration_forms(names, models, candidates: np.ndarray, loads: dict, obj
     """
     layout = layout or (0,) * len(loads)
     with threadpool_limits(limits=1, user_api="blas"):
-        parts = [_configuration_form(n, m, candidates, loads, objective, lazy, layout)
+        parts = [_configuration_form(n, m, candidates, loads, kind, lazy, layout)
                  for n, m in zip(names, models)]
     return tuple(np.stack(arrays) for arrays in zip(*parts))
 
@@ -486,7 +487,8 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     """Precompute the scenario set of ``model`` (see the module docstring).
 
     ``configurations``: see :func:`configuration_models`; ``loads``: see :func:`load_sets`;
-    ``objective``: ``"energy"``, ``"points"`` or ``"component"``; ``candidates`` /
+    ``objective``: the objective kind, ``"energy"``, ``"points"`` or ``"component"``
+    (:mod:`vgtcore.correction.kinds`; the name or the kind); ``candidates`` /
     ``exclude``: see :func:`candidate_rods`; ``n_jobs``: joblib workers (default: all cores);
     ``storage``: ``"auto"``, ``"dense"`` or ``"lazy"`` (:func:`choose_storage`);
     ``cache_bytes``: a lazy set's block cache (default: a quarter of the free memory, see
@@ -497,25 +499,24 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     nothing to correct (a load set whose cases cancel, no force on a free DOF, precision
     points that do not move) :class:`~vgtcore.errors.NothingToCorrect` naming it.
     """
-    if objective not in OBJECTIVES:
-        raise ModelError(f"unknown objective {objective!r} (use {', '.join(OBJECTIVES)})")
+    kind = objective_kind(objective)
     rods = candidate_rods(model, candidates, exclude)
     confs = configuration_models(model, configurations)
     sets = load_sets(model, loads)
     names, models = list(confs), list(confs.values())
-    layout = column_layout(model, sets, objective)
+    layout = column_layout(model, sets, kind)
     lazy = choose_storage(storage, len(names), rods.size, len(sets) + sum(layout),
                           model.source) == "lazy"
     tasks = min(len(names), TASKS_PER_WORKER * effective_jobs(n_jobs, len(names)))
     chunks = np.array_split(np.arange(len(names)), tasks)
     parts = parallel_map(_configuration_forms,
-                         [([names[i] for i in c], [models[i] for i in c], rods, sets, objective,
+                         [([names[i] for i in c], [models[i] for i in c], rods, sets, kind,
                            lazy, layout) for c in chunks], n_jobs=n_jobs)
     Phi, g, twoV = (np.concatenate(arrays) for arrays in zip(*parts))
     if lazy:
-        Phi = LazyPhi(models, rods, objective, Phi, cache_bytes)
+        Phi = LazyPhi(models, rods, kind.name, Phi, cache_bytes)
     bounds = candidate_bounds(models, rods, Limits.of(model) if limits is None else limits)
-    return ScenarioSet(objective=objective, Phi=Phi, g=g, twoV=twoV,
+    return ScenarioSet(objective=kind.name, Phi=Phi, g=g, twoV=twoV,
                        configurations=tuple(confs), loads=tuple(sets),
                        candidates=tuple(model.rod_ids[i] for i in rods), rod_indices=rods,
                        components=tuple(model.component[i] for i in rods), source=model.source,

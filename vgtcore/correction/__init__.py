@@ -1,5 +1,7 @@
 """The correction of static deformations by given active links (eqs 2–30).
 
+* :mod:`~vgtcore.correction.kinds` — the objective kinds (energy, points, component): what
+  differs between them, as one ``ObjectiveKind`` object each;
 * :mod:`~vgtcore.correction.direct` — the direct formulas of eqs 19–30 (β, the optimal
   elongations and forces, the precision-point error), the reference of the fast form;
 * :mod:`~vgtcore.correction.influence` — the fast form: ``QuadraticForm`` (Φ, g, 2V),

@@ -14,8 +14,9 @@ The component-wise objective (eqs 2-27) too, with the block-diagonal
 ``Φ^e_ij = v_iᵀ k^e⁺ v_j`` for rods i, j of the same component e (zero across components and
 for rods in none), ``g`` the same elongations and ``2V = Σ_e δ_dᵀ k^e δ_d``.
 
-So every objective is a :class:`QuadraticForm` ``(Φ, g, 2V)``, and the placement search
-works on that alone.
+So every objective kind is a :class:`QuadraticForm` ``(Φ, g, 2V)``, and the placement search
+works on that alone. How each kind builds its Φ, g and 2V from the statics is the kind's own
+(:mod:`vgtcore.correction.kinds`); this module holds what they share.
 """
 
 from __future__ import annotations
@@ -25,10 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
-from .components import build_components, local_rod_vectors
-from .direct import OBJECTIVES, silence_columns
 from ..errors import ModelError
 from .initial_residual import check_initial_residual, check_reaches_free_dofs
+from .kinds import COMPONENT, ENERGY, POINTS, ObjectiveKind, objective_kind
 
 #: relative eigenvalue cut-off of the rank-revealing solves with Φ_SS
 RANK_TOL = 1e-12
@@ -71,47 +71,31 @@ class CandidateColumns:
     """Columns ``Φ[:, J]`` of one configuration's candidate matrix, on demand.
 
     ``statics``: a :class:`~vgtcore.statics.Statics` (K factorized once); ``candidates``: rod
-    indices; ``objective``: which Φ (module docstring):
+    indices; ``objective``: the objective kind (or its name) whose Φ it is, ``kind`` here
+    (:mod:`vgtcore.correction.kinds`):
 
-    * ``"energy"`` (eqs 22-27): ``Φ[:, J] = H_fᵀ K_ff⁻¹ H_{f,J}``, |J| solves with the factor;
-    * ``"points"`` (eqs 28-30): ``Φ[:, J] = Wᵀ ξ W_J``, W (n_c, c) from n_c adjoint solves
+    * energy (eqs 22-27): ``Φ[:, J] = H_fᵀ K_ff⁻¹ H_{f,J}``, |J| solves with the factor;
+    * points (eqs 28-30): ``Φ[:, J] = Wᵀ ξ W_J``, W (n_c, c) from n_c adjoint solves
       ``K Z = Rᵀ`` made once;
-    * ``"component"`` (eqs 2-17): ``Φ^e[:, J] = v^eᵀ k^e⁺ v^e_J`` within each component e,
+    * component (eqs 2-17): ``Φ^e[:, J] = v^eᵀ k^e⁺ v^e_J`` within each component e,
       zero elsewhere; ``v^e`` and ``k^e⁺ v^e`` are made once per component.
+
+    What a kind makes once (``H_free``; ``dofs``, ``xi``, ``W``; ``components``, ``blocks``)
+    it keeps here (:meth:`ObjectiveKind.prepare_columns
+    <vgtcore.correction.kinds.ObjectiveKind.prepare_columns>`).
 
     :class:`Influence` takes its dense Φ from here (all columns at once); a lazy scenario set
     (:mod:`placement.search.lazy`) takes fixed blocks of columns.
     """
 
-    def __init__(self, statics, candidates, objective: str):
-        if objective not in OBJECTIVES:
-            raise ModelError(f"unknown objective {objective!r} (use {', '.join(OBJECTIVES)})")
+    def __init__(self, statics, candidates, objective: str | ObjectiveKind):
+        self.kind = objective_kind(objective)
         self.statics = statics
-        self.model = model = statics.model
+        self.model = statics.model
+        self.kind.check_model(self.model)
         self.candidates = np.asarray(candidates, dtype=np.intp)
-        self.objective = objective
         self.H_c = statics.H[:, self.candidates].tocsc()
-        if objective == "energy":
-            self.H_free = self.H_c[statics.free].tocsc()
-        elif objective == "points":
-            self.dofs, self.xi = model.precision_dofs()
-            if self.dofs.size == 0:
-                raise ModelError(f"{model.source}: the points objective needs precision points")
-            R = np.zeros((model.n_dofs, self.dofs.size))
-            R[self.dofs, np.arange(self.dofs.size)] = 1.0
-            Z = statics.solve(R)                                           # K Z = Rᵀ
-            self.W = silence_columns(np.asarray((self.H_c.T @ Z).T), statics.k[self.candidates])
-        else:
-            self.components = build_components(model)
-            if not self.components:
-                raise ModelError(f"{model.source}: the component objective needs rods with "
-                                 f"a component")
-            self.blocks = []                         # (positions, v^e, k^e⁺ v^e) per component
-            for comp in self.components.values():
-                pos = np.flatnonzero(np.isin(self.candidates, comp.rods))
-                if pos.size:
-                    v = local_rod_vectors(comp, model, self.candidates[pos])
-                    self.blocks.append((pos, v, comp.pinv_apply(v)))
+        self.kind.prepare_columns(self)
 
     @property
     def n_candidates(self) -> int:
@@ -119,18 +103,7 @@ class CandidateColumns:
 
     def __call__(self, J) -> np.ndarray:
         """``Φ[:, J]`` (c, |J|) for candidate positions J (0-based)."""
-        J = np.asarray(J, dtype=np.intp)
-        if self.objective == "energy":
-            Z = self.statics.solve_free(self.H_free[:, J].toarray())
-            return np.asarray(self.H_free.T @ Z)
-        if self.objective == "points":
-            return self.W.T @ (self.xi[:, None] * self.W[:, J])
-        out = np.zeros((self.n_candidates, J.size))
-        for pos, v, kv in self.blocks:
-            inside = np.isin(J, pos)
-            if inside.any():
-                out[np.ix_(pos, np.flatnonzero(inside))] = v.T @ kv[:, np.searchsorted(pos, J[inside])]
-        return out
+        return self.kind.columns(self, np.asarray(J, dtype=np.intp))
 
 
 class Influence:
@@ -138,7 +111,7 @@ class Influence:
 
     ``statics``: a :class:`~vgtcore.statics.Statics` (K factorized once); ``candidates``: rod
     indices (default: every rod); ``loads``: ``{name: F}`` full-length force vectors (default:
-    the model's load cases). The three objective forms are computed on first use.
+    the model's load cases). The form of each objective kind is computed on first use.
     """
 
     def __init__(self, statics, candidates=None, loads=None, check=True):
@@ -164,21 +137,24 @@ class Influence:
         self._columns = {}
         self._forms = {}
 
-    def form(self, objective: str) -> QuadraticForm:
-        """The :class:`QuadraticForm` ``(Φ, g, 2V)`` of an objective (made once)."""
-        if objective not in self._forms:
-            Phi = _symmetric(self.columns(objective)(np.arange(self.candidates.size)))
-            self._forms[objective] = QuadraticForm(Phi, *self.load_terms(objective, Phi.diagonal()))
-        return self._forms[objective]
+    def form(self, objective: str | ObjectiveKind) -> QuadraticForm:
+        """The :class:`QuadraticForm` ``(Φ, g, 2V)`` of an objective kind (or its name), made
+        once."""
+        kind = objective_kind(objective)
+        if kind not in self._forms:
+            Phi = _symmetric(self.columns(kind)(np.arange(self.candidates.size)))
+            self._forms[kind] = QuadraticForm(Phi, *self.load_terms(kind, Phi.diagonal()))
+        return self._forms[kind]
 
-    def columns(self, objective: str) -> CandidateColumns:
-        """The :class:`CandidateColumns` of an objective (made once)."""
-        if objective not in self._columns:
-            self._columns[objective] = CandidateColumns(self.statics, self.candidates, objective)
-        return self._columns[objective]
+    def columns(self, objective: str | ObjectiveKind) -> CandidateColumns:
+        """The :class:`CandidateColumns` of an objective kind (or its name), made once."""
+        kind = objective_kind(objective)
+        if kind not in self._columns:
+            self._columns[kind] = CandidateColumns(self.statics, self.candidates, kind)
+        return self._columns[kind]
 
-    def load_terms(self, objective: str, diagonal: np.ndarray):
-        """``(g (L, c), 2V (L,))`` of an objective; ``diagonal``: Φ_jj (c,).
+    def load_terms(self, objective: str | ObjectiveKind, diagonal: np.ndarray):
+        """``(g (L, c), 2V (L,))`` of an objective kind (or its name); ``diagonal``: Φ_jj (c,).
 
         Energy (eqs 22-27): the elongations ``Hᵀδ`` and ``Fᵀδ``. Points (eqs 28-30):
         ``Wᵀ ξ δ_c`` and ``δ_cᵀ ξ δ_c``. Component (eqs 2-27): the elongations of rods in a
@@ -186,58 +162,34 @@ class Influence:
         A load that leaves nothing to correct (2V zero or round-off) is refused
         (:mod:`vgtcore.correction.initial_residual`).
         """
-        g, twoV = self._load_terms(objective, diagonal)
+        kind = objective_kind(objective)
+        g, twoV = kind.load_terms(self, self.columns(kind), diagonal)
         if self.check:
-            check_initial_residual(self.model, objective, self.load_names, self.F, self.delta,
-                                   twoV, getattr(self.columns(objective), "dofs", None))
+            check_initial_residual(self.model, kind, self.load_names, self.F, self.delta, twoV)
         return g, twoV
 
-    def _load_terms(self, objective: str, diagonal: np.ndarray):
-        columns = self.columns(objective)
-        if objective == "energy":
-            return self.elongations, np.einsum("nl,nl->l", self.F, self.delta)
-        if objective == "points":
-            d = self.delta[columns.dofs].T                                 # δ_c (L, n_c)
-            return (d * columns.xi) @ columns.W, np.einsum("lc,lc->l", d * columns.xi, d)
-        twoV = np.zeros(len(self.load_names))
-        for comp in columns.components.values():
-            _, d_def = comp.split(comp.to_local(self.delta))               # (n_e, L)
-            twoV += np.einsum("nl,nl->l", d_def, comp.k @ d_def)
-        return self.elongations * (diagonal > 0), twoV
-
-    def load_gram(self, objective: str, J) -> np.ndarray:
+    def load_gram(self, objective: str | ObjectiveKind, J) -> np.ndarray:
         """The measure's Gram matrix (|J|, |J|) of the load columns J: ``2V_ij`` with the
         2V of :meth:`load_terms` on its diagonal — ``F_iᵀ δ_j`` (energy, eqs 22-27),
         ``δ_c,iᵀ ξ δ_c,j`` (points, eqs 28-30), ``Σ_e δ_d,iᵀ k^e δ_d,j`` (component, eq 17).
         Random errors need it whole (:func:`vgtcore.correction.random_errors.principal_columns`)."""
-        J = np.asarray(J, dtype=np.intp)
-        delta = self.delta[:, J]
-        if objective == "energy":
-            return self.F[:, J].T @ delta
-        if objective == "points":
-            columns = self.columns(objective)
-            d = delta[columns.dofs]                                        # (n_c, |J|)
-            return d.T @ (columns.xi[:, None] * d)
-        gram = np.zeros((J.size, J.size))
-        for comp in self.columns(objective).components.values():
-            _, d_def = comp.split(comp.to_local(delta))
-            gram += d_def.T @ (comp.k @ d_def)
-        return gram
+        kind = objective_kind(objective)
+        return kind.load_gram(self, self.columns(kind), np.asarray(J, dtype=np.intp))
 
     @property
     def energy_form(self) -> QuadraticForm:
         """(Φ, g, 2V) of the whole-structure energy objective (eqs 22-27)."""
-        return self.form("energy")
+        return self.form(ENERGY)
 
     @property
     def points_form(self) -> QuadraticForm:
         """(Wᵀ ξ W, Wᵀ ξ δ_c, δ_cᵀ ξ δ_c) of the precision-point objective (eqs 28-30)."""
-        return self.form("points")
+        return self.form(POINTS)
 
     @property
     def component_form(self) -> QuadraticForm:
         """Block-diagonal (Φ^e, g, Σ 2V^e) of the component-wise objective (eqs 2-27)."""
-        return self.form("component")
+        return self.form(COMPONENT)
 
 
 def _symmetric(M: np.ndarray) -> np.ndarray:

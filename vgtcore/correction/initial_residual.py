@@ -10,18 +10,18 @@ by name, with the reason (:class:`~vgtcore.errors.NothingToCorrect`):
   up to round-off of the forces combined (:func:`load_set_vector`);
 * a load that reaches no free DOF (every force on a supported direction):
   :func:`check_reaches_free_dofs`;
-* an initial residual at round-off level (:func:`check_initial_residual`): for the energy
-  objective ``2V = Fᵀδ`` against ``|F| |δ|`` (for an SPD K their ratio is at least
-  ``2/√κ(K)``, far above :data:`ROUNDOFF`); for the points objective the precision points'
+* an initial residual at round-off level (:func:`check_initial_residual`, the test of each
+  objective kind its :meth:`~vgtcore.correction.kinds.ObjectiveKind.check_residual`): for the
+  energy kind ``2V = Fᵀδ`` against ``|F| |δ|`` (for an SPD K their ratio is at least
+  ``2/√κ(K)``, far above :data:`ROUNDOFF`); for the points kind the precision points'
   displacements against the largest displacement of the structure, and a 2V that underflows
   although they move (stiffnesses so large that δ_c² is below the smallest double); for the
-  component objective the components' energy against the structure's.
+  component kind the components' energy against the structure's.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as la
 
 from ..errors import NothingToCorrect
 
@@ -65,11 +65,12 @@ def check_reaches_free_dofs(model, name: str, F: np.ndarray) -> None:
                                f"(the supports take all of it): nothing to correct")
 
 
-def check_initial_residual(model, objective: str, names, F: np.ndarray, delta: np.ndarray,
-                           twoV: np.ndarray, dofs: np.ndarray | None = None) -> None:
-    """2V of every load (``F``, ``delta`` (N, L), ``twoV`` (L,), ``dofs``: the precision
-    DOFs of the points objective) is positive, finite and above round-off (module
-    docstring); else :class:`NothingToCorrect` naming the first load that is not."""
+def check_initial_residual(model, kind, names, F: np.ndarray, delta: np.ndarray,
+                           twoV: np.ndarray) -> None:
+    """2V of every load (``F``, ``delta`` (N, L), ``twoV`` (L,)) of objective kind ``kind``
+    (an :class:`~vgtcore.correction.kinds.ObjectiveKind`) is positive, finite and above
+    round-off (module docstring); else :class:`NothingToCorrect` naming the first load that
+    is not."""
     F, delta = np.asarray(F).reshape(F.shape[0], -1), np.asarray(delta).reshape(F.shape[0], -1)
     twoV = np.atleast_1d(twoV)
     energy = np.einsum("nl,nl->l", F, delta)
@@ -78,22 +79,4 @@ def check_initial_residual(model, objective: str, names, F: np.ndarray, delta: n
         if not np.isfinite(twoV[l]):
             raise NothingToCorrect(f"{where}: its initial residual overflows (2V = "
                                    f"{twoV[l]}): check the model's units")
-        if objective == "energy":
-            if not twoV[l] / la.norm(F[:, l]) > ROUNDOFF * la.norm(delta[:, l]):   # no overflow
-                raise NothingToCorrect(f"{where}: its energy 2V = {twoV[l]:.3g} J is round-off: "
-                                       f"nothing to correct")
-        elif objective == "points":
-            moved = np.abs(delta[dofs, l]).max(initial=0.0)
-            largest = np.abs(delta[:, l]).max(initial=0.0)
-            if not moved > ROUNDOFF * largest:
-                raise NothingToCorrect(f"{where}: the precision points do not move (largest "
-                                       f"displacement {moved:.3g} m, {largest:.3g} m elsewhere): "
-                                       f"nothing to correct")
-            if not twoV[l] > 0:
-                raise NothingToCorrect(f"{where}: the precision points' displacements (up to "
-                                       f"{moved:.3g} m) are too small to square in double "
-                                       f"precision: rescale the model (E, A or the forces)")
-        elif not twoV[l] > ROUNDOFF * energy[l]:
-            raise NothingToCorrect(f"{where}: the components do not deform (their energy is "
-                                   f"{twoV[l]:.3g} J of the structure's {energy[l]:.3g} J): "
-                                   f"nothing to correct")
+        kind.check_residual(model, where, F[:, l], delta[:, l], twoV[l], energy[l])

@@ -25,11 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
-from .components import build_components, local_rod_vectors
-from .direct import OBJECTIVES, silence_columns
+from .direct import influence_matrix
 from ..errors import ModelError
 from .influence import Influence
 from ..initial_strain import equivalent_forces
+from .kinds import ObjectiveKind, objective_kind
 from .load_columns import load_columns
 
 #: realizations corrected at once by :func:`monte_carlo` (bounds its memory)
@@ -66,7 +66,8 @@ def principal_columns(g: np.ndarray, gram: np.ndarray, width: int) -> tuple[np.n
 class ExpectedCorrection:
     """The expected correction of a (partly) random load (module docstring).
 
-    ``energy_before`` E[V], ``energy_after`` E[v], ``beta`` = E[v] / E[V] (0 when E[V] = 0);
+    ``objective``: the objective kind's name; ``energy_before`` E[V], ``energy_after`` E[v],
+    ``beta`` = E[v] / E[V] (0 when E[V] = 0);
     ``forces`` / ``strokes`` (u,): of the mean load; ``force_std`` / ``stroke_std`` (u,):
     the standard deviations over the errors; ``errors``: the number of independent errors.
     """
@@ -101,23 +102,26 @@ class MonteCarloEstimate:
     beta_quantile: float
 
 
-def expected_correction(statics, cases: dict, links, objective: str = "energy") -> ExpectedCorrection:
+def expected_correction(statics, cases: dict, links,
+                        objective: str | ObjectiveKind = "energy") -> ExpectedCorrection:
     """E[v] / E[V] of the combination ``{case: factor}`` corrected by ``links`` (rod ids), by
-    the direct formulas of eqs 19-30 on each load column."""
+    the direct formulas of eqs 19-30 on each load column; ``objective``: an objective kind
+    or its name (:mod:`vgtcore.correction.kinds`)."""
     model = statics.model
-    S = _links(model, links, objective)
+    kind = objective_kind(objective)
+    S = _links(model, links)
     cols = load_columns(model, cases)
     F = np.column_stack([cols.mean, cols.error_forces(model)])
-    before, after, f = correct_fields(statics, statics.solve(F), S, objective)
+    before, after, f = correct_fields(statics, statics.solve(F), S, kind)
     E_V, E_v = float(before.sum()), float(after.sum())
     k = statics.k[S]
     std = np.sqrt(np.sum(f[:, 1:] ** 2, axis=1))
-    return ExpectedCorrection(objective, tuple(links), E_v / E_V if E_V > 0 else 0.0, E_V, E_v,
+    return ExpectedCorrection(kind.name, tuple(links), E_v / E_V if E_V > 0 else 0.0, E_V, E_v,
                               f[:, 0], f[:, 0] / k, std, std / k, cols.n_errors)
 
 
-def monte_carlo(statics, cases: dict, links, objective: str = "energy", samples: int = 2000,
-                seed=0, quantile: float = 0.95) -> MonteCarloEstimate:
+def monte_carlo(statics, cases: dict, links, objective: str | ObjectiveKind = "energy",
+                samples: int = 2000, seed=0, quantile: float = 0.95) -> MonteCarloEstimate:
     """The expected correction estimated from ``samples`` seeded realizations of the errors.
 
     Each realization draws the free elongations ``e⁰ = s ∘ z`` of the random cases (z standard
@@ -129,7 +133,8 @@ def monte_carlo(statics, cases: dict, links, objective: str = "energy", samples:
         raise ModelError(f"{model.source}: monte carlo samples must be an integer >= 2, got {samples!r}")
     if not 0 < quantile < 1:
         raise ModelError(f"{model.source}: quantile must lie strictly between 0 and 1, got {quantile!r}")
-    S = _links(model, links, objective)
+    kind = objective_kind(objective)
+    S = _links(model, links)
     cols = load_columns(model, cases)
     spread = cols.error_elongations(model.n_rods)                     # (b, r)
     rng = np.random.default_rng(seed)
@@ -139,7 +144,7 @@ def monte_carlo(statics, cases: dict, links, objective: str = "energy", samples:
         e0 = spread @ rng.standard_normal((cols.n_errors, n))          # (b, n)
         F = cols.mean[:, None] + equivalent_forces(model, e0)
         V[start:start + n], v[start:start + n], _ = correct_fields(statics, statics.solve(F), S,
-                                                               objective)
+                                                               kind)
     mean_V = V.mean()
     ratio = v.mean() / mean_V if mean_V > 0 else 0.0
     error = float(np.std(v - ratio * V, ddof=1) / np.sqrt(samples) / mean_V) if mean_V > 0 else 0.0
@@ -162,7 +167,8 @@ def random_statics(statics, cases: dict):
             np.sqrt(np.sum(N[:, 1:] ** 2, axis=1)))
 
 
-def dominant_realization(statics, cases: dict, objective: str = "energy") -> np.ndarray:
+def dominant_realization(statics, cases: dict,
+                         objective: str | ObjectiveKind = "energy") -> np.ndarray:
     """A representative realization (N,) of a (partly) random combination: its mean load plus
     the error pattern that contributes most to E[2V], at one standard deviation — the error
     columns along the leading eigenvector of the measure's Gram matrix of the columns
@@ -178,68 +184,19 @@ def dominant_realization(statics, cases: dict, objective: str = "energy") -> np.
     return cols.mean + errors @ V[:, -1]
 
 
-def _links(model, links, objective: str) -> np.ndarray:
-    if objective not in OBJECTIVES:
-        raise ModelError(f"unknown objective {objective!r} (use {', '.join(OBJECTIVES)})")
+def _links(model, links) -> np.ndarray:
     links = tuple(links)
     if not links or len(set(links)) != len(links):
         raise ModelError(f"{model.source}: give distinct active links, got {', '.join(links) or 'none'}")
     return model.rod_indices(links)
 
 
-def correct_fields(statics, D: np.ndarray, S: np.ndarray, objective: str):
+def correct_fields(statics, D: np.ndarray, S: np.ndarray, objective: str | ObjectiveKind):
     """(V (n,), v (n,), f (u, n)) of n displacement fields D (N, n) corrected by the links of
     model rod indices S: the direct formulas of eqs 19-30 (as :func:`vgtcore.correction.direct.correct`
-    has them), every field at once (U, A and the least-squares problem shared)."""
-    U = statics.solve(statics.H[:, S].toarray())                      # eq 20
-    if objective == "energy":
-        K = statics.K
-        f = _lstsq(U.T @ (K @ U), -U.T @ (K @ D))                     # eqs 25-26
-        Dc = D + U @ f                                                 # eq 21
-        return _half_norms(K, D), _half_norms(K, Dc), f
-    if objective == "points":
-        dofs, xi = statics.model.precision_dofs()
-        if dofs.size == 0:
-            raise ModelError(f"{statics.model.source}: the points objective needs precision points")
-        root = np.sqrt(xi)[:, None]
-        W = silence_columns(U[dofs], statics.k[S])
-        f = _lstsq(root * W, -root * D[dofs])                          # eqs 28-30
-        Dc = D + U @ f
-        return (0.5 * np.sum(xi[:, None] * D[dofs] ** 2, axis=0),
-                0.5 * np.sum(xi[:, None] * Dc[dofs] ** 2, axis=0), f)
-    return _component_fields(statics, D, S)
-
-
-def _component_fields(statics, D: np.ndarray, S: np.ndarray):
-    """The component-wise correction (eqs 2-27) of n fields at once."""
-    model = statics.model
-    comps = build_components(model)
-    if not comps:
-        raise ModelError(f"{model.source}: the component objective needs rods with a component")
-    n = D.shape[1]
-    before, after, f = np.zeros(n), np.zeros(n), np.zeros((S.size, n))
-    for comp in comps.values():
-        _, d = comp.split(comp.to_local(D))                           # eq 17
-        V_e = 0.5 * np.einsum("in,in->n", d, comp.k @ d)
-        mine = np.flatnonzero(np.isin(S, comp.rods))
-        v_e = V_e
-        if mine.size:
-            U_e = comp.pinv_apply(local_rod_vectors(comp, model, S[mine]))   # eq 20
-            f_e = _lstsq(U_e.T @ comp.k @ U_e, -U_e.T @ (comp.k @ d))       # eqs 25-26
-            dc = d + U_e @ f_e
-            v_e = 0.5 * np.einsum("in,in->n", dc, comp.k @ dc)
-            f[mine] = f_e
-        before += V_e
-        after += v_e
-    return before, after, f
-
-
-def _lstsq(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Minimum-norm least squares (``gelsd``, cond 1e-12) for every column of B at once."""
-    X, *_ = la.lstsq(A, B, cond=1e-12, lapack_driver="gelsd")
-    return X
-
-
-def _half_norms(K, D: np.ndarray) -> np.ndarray:
-    """``½ dᵀ K d`` (n,) of every column of D."""
-    return 0.5 * np.einsum("in,in->n", D, np.asarray(K @ D))
+    has them), every field at once (U, A and the least-squares problem shared), by the
+    objective kind (or its name) ``objective``
+    (:meth:`~vgtcore.correction.kinds.ObjectiveKind.correct_fields`)."""
+    kind = objective_kind(objective)
+    kind.check_model(statics.model)
+    return kind.correct_fields(statics, D, S, influence_matrix(statics, S))     # eq 20

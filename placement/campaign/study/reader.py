@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vgtcore.correction.direct import OBJECTIVES
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
 from vgtcore.export import EXPORT_FORMATS
 from vgtcore.model import Model, load_model
 from vgtcore.validation import Checker, read_text, show
@@ -169,14 +169,11 @@ def _name(v, data: dict) -> str:
 
 
 def _objective(v, objective, model) -> str:
-    """The objective, checked against what the model holds."""
-    objective = v.choice(objective, "objective", OBJECTIVES)
-    if objective == "points" and not model.precision_points:
-        v.fail("objective", f"\"points\" needs precision points, and {model.source} has none")
-    if objective == "component" and not model.components:
-        v.fail("objective", f"\"component\" needs rods with a component, and {model.source} "
-               f"has none")
-    return objective
+    """The objective kind's name, checked against what the model holds."""
+    kind = OBJECTIVE_KINDS[v.choice(objective, "objective", OBJECTIVE_KINDS)]
+    if kind.lacks(model):
+        v.fail("objective", f"\"{kind.name}\" needs {kind.needs}, and {model.source} has none")
+    return kind.name
 
 
 def _model(v, data: dict, key: str, models: dict, base: Path, inputs: list):

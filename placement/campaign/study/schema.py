@@ -13,7 +13,7 @@ import json
 from importlib import resources
 from pathlib import Path
 
-from vgtcore.correction.direct import OBJECTIVES
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
 from vgtcore.export import EXPORT_FORMATS
 from vgtcore.model import ROD_KINDS
 
@@ -160,7 +160,7 @@ def _properties() -> dict:
                             {"type": "array", "items": {"type": "integer", "minimum": 1},
                              "minItems": 2, "maxItems": 2}],
                   "default": 1, "description": "u, or [first, last]"},
-        "objective": {"enum": list(OBJECTIVES), "default": "energy"},
+        "objective": {"enum": list(OBJECTIVE_KINDS), "default": "energy"},
         "aggregate": {"enum": list(AGGREGATES), "default": "max"},
         "methods": {"type": "array", "items": {"enum": list(METHODS)}, "minItems": 1,
                     "uniqueItems": True, "default": ["ga"]},

@@ -11,14 +11,9 @@ from __future__ import annotations
 
 import json
 
-from placement.errors import ReportError
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
 
-#: what β measures, by objective (eqs 27, 30 and the component-wise form of eqs 2-17)
-BETA_MEASURES = {
-    "energy": "energy ratio",
-    "component": "energy ratio, components corrected apart",
-    "points": "ratio of squared displacements",
-}
+from placement.errors import ReportError
 
 
 def with_unit(name: str, unit: str) -> str:
@@ -37,9 +32,12 @@ def unit_column(columns, name: str, where: str) -> tuple[str, str]:
 
 
 def beta_label(objective: str) -> str:
-    """The axis label of β for an objective: ``β (energy ratio)``, ``β (ratio of squared
-    displacements)``."""
-    return f"β ({BETA_MEASURES.get(objective, objective)})"
+    """The axis label of β for an objective kind's name: what its β measures (eqs 27, 30 and
+    the component-wise form of eqs 2-17, :attr:`ObjectiveKind.ratio
+    <vgtcore.correction.kinds.ObjectiveKind.ratio>`), ``β (energy ratio)``, ``β (ratio of
+    squared displacements)``; an unknown name as it is."""
+    kind = OBJECTIVE_KINDS.get(objective)
+    return f"β ({kind.ratio if kind else objective})"
 
 
 def links_text(links) -> str:

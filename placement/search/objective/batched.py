@@ -1,7 +1,7 @@
 """The batched worst-case objective: many placements on every scenario in one call.
 
 For a placement S (u candidate positions) and scenario s = (m, l) the fast form of the
-correction (docs/fast-form.md; eqs 22-27, 28-30 or 2-27 by objective) is
+correction (docs/fast-form.md; eqs 22-27, 28-30 or 2-27 by objective kind) is
 
     q_s(S) = g_{s,S}ᵀ Φ_{m,SS}⁺ g_{s,S},    β_s(S) = 1 − q_s(S) / 2V_s     (eq 27)
 
