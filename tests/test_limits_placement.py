@@ -96,6 +96,24 @@ def test_the_worst_case_shortcut_gives_the_exact_worst_scenario():
             assert objective.bounded_items > 0
 
 
+def test_a_measure_is_one_object_named_as_files_name_it():
+    """Its name in, the measure out; its unit and its value from β and 2V under each
+    objective kind (½ 2V β, √(2V β) for the points; a β below 0 by round-off is 0)."""
+    from placement.errors import PlacementError
+    from placement.search.objective.measures import MEASURES, RATIO, RESIDUAL, measure_of, unit
+    from vgtcore.correction.kinds import ENERGY, POINTS
+
+    assert list(MEASURES) == ["ratio", "residual"]
+    assert measure_of("ratio") is RATIO and measure_of(RESIDUAL) is RESIDUAL
+    with pytest.raises(PlacementError, match=r"^unknown measure 'worst' \(use ratio, residual\)$"):
+        measure_of("worst")
+    beta, twoV = np.array([[0.25, -1e-17]]), np.array([[8.0, 3.0]])
+    assert RATIO.of(beta, twoV, POINTS) is beta
+    assert RESIDUAL.of(beta, twoV, POINTS).tolist() == [[np.sqrt(2.0), 0.0]]
+    assert RESIDUAL.of(beta, twoV, ENERGY).tolist() == [[1.0, 0.0]]
+    assert [unit(kind, m) for kind in ("energy", "points") for m in MEASURES] == ["", "J", "", "m"]
+
+
 def test_infinite_bounds_give_the_unbounded_values():
     model = twin_truss()
     free = build_scenarios(model, configurations(model), n_jobs=1)
