@@ -19,7 +19,7 @@ import tomllib
 
 from tqdm import tqdm
 
-from vgtcore.correction.direct import OBJECTIVES
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
 from vgtcore.correction.limits import Limits
 from vgtcore.model import load_model, parse_combination
 
@@ -28,7 +28,7 @@ from placement.search import AGGREGATES, METHODS, Problem, build_scenarios, meth
 from placement.search.objective.failures import ROBUSTNESS
 from placement.search.objective.measures import MEASURES, unit
 from placement.search.requirement import meets, smallest_u
-from placement.search.resources import RESOURCE_KEYS, ResourceLimits
+from placement.search.resources import RESOURCE_KEYS, Resources
 
 from vgtcli.console import add_limit_arguments, add_output_flags, emit_json, positive_number, rod_list
 from vgtcli.errors import UsageError
@@ -40,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("model", help="model file (.toml or .json)")
     p.add_argument("-u", type=int, required=True, help="number of active links (with "
                    "--require: the most links tried, from 1 up)")
-    p.add_argument("--objective", choices=OBJECTIVES, default="energy")
+    p.add_argument("--objective", choices=OBJECTIVE_KINDS, default="energy")
     p.add_argument("--aggregate", choices=AGGREGATES, default="max",
                    help="worst case (max) or mean over the scenarios")
     p.add_argument("--measure", choices=MEASURES, default="ratio",
@@ -146,8 +146,8 @@ def _failures(problem: Problem, r) -> dict:
     return {"intact": intact, "lost": dict(zip(links, lost.tolist()))}
 
 
-def _resource_limits(items) -> ResourceLimits:
-    """``KEY=N`` arguments as :class:`~placement.search.resources.ResourceLimits` (positive
+def _resource_limits(items) -> Resources:
+    """``KEY=N`` arguments as :class:`~placement.search.resources.Resources` (positive
     integers)."""
     values = {}
     for item in items:
@@ -162,7 +162,7 @@ def _resource_limits(items) -> ResourceLimits:
         if number < 1 or not sep:
             raise UsageError(f"--limit {item!r}: expected a positive number")
         values[key] = number
-    return ResourceLimits(**values)
+    return Resources(**values)
 
 
 def run_search(args) -> None:

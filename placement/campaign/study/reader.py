@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vgtcore.correction.direct import OBJECTIVES
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
 from vgtcore.export import EXPORT_FORMATS
 from vgtcore.model import Model, load_model
 from vgtcore.validation import Checker, read_text, show
@@ -34,7 +34,7 @@ from placement.parallel import BACKENDS, check_jobs
 from placement.search.objective.failures import ROBUSTNESS
 from placement.search.objective.batched import AGGREGATES
 from placement.search.options import parse_options
-from placement.search.resources import RESOURCE_KEYS, ResourceLimits, check_demand
+from placement.search.resources import RESOURCE_KEYS, Resources, check_demand
 from placement.search.registry import METHODS, method_options
 from placement.search.scenarios import (STORAGES, ScenarioStorageWarning, choose_storage,
                                         column_layout)
@@ -168,14 +168,11 @@ def _name(v, data: dict) -> str:
 
 
 def _objective(v, objective, model) -> str:
-    """The objective, checked against what the model holds."""
-    objective = v.choice(objective, "objective", OBJECTIVES)
-    if objective == "points" and not model.precision_points:
-        v.fail("objective", f"\"points\" needs precision points, and {model.source} has none")
-    if objective == "component" and not model.components:
-        v.fail("objective", f"\"component\" needs rods with a component, and {model.source} "
-               f"has none")
-    return objective
+    """The objective kind's name, checked against what the model holds."""
+    kind = OBJECTIVE_KINDS[v.choice(objective, "objective", OBJECTIVE_KINDS)]
+    if kind.lacks(model):
+        v.fail("objective", f"\"{kind.name}\" needs {kind.needs}, and {model.source} has none")
+    return kind.name
 
 
 def _model(v, data: dict, key: str, models: dict, base: Path, inputs: list):
@@ -229,7 +226,7 @@ def _refine(v, spec, aggregate: str, configs: Configurations,
         v.fail(where, "refinement searches the actuator box of the configurations: give a "
                       "grid or a sampling design over at least one actuator")
     return parse_options(RefineOptions, table, f"{v.source}: refine", StudyError)
-def _resource_limits(v, spec) -> ResourceLimits:
+def _resource_limits(v, spec) -> Resources:
     """The ``[resources]`` table: each a positive integer (``memory`` in bytes, a number)."""
     v.table(spec, "resources")
     v.keys(spec, set(RESOURCE_KEYS), "resources")
@@ -239,11 +236,11 @@ def _resource_limits(v, spec) -> ResourceLimits:
             values[key] = int(v.number(value, "resources.memory", lower=1))
         else:
             values[key] = v.integer(value, f"resources.{key}", lower=1)
-    return ResourceLimits(**values)
+    return Resources(**values)
 
 
 def _check_demands(v, methods, options: dict, links, n_candidates: int, M: int, loads, model,
-                   objective: str, storage: str, limits: ResourceLimits) -> tuple[str, str | None]:
+                   objective: str, storage: str, limits: Resources) -> tuple[str, str | None]:
     """Every run of the study and its scenario set against the limits and the free memory,
     before any work (a :class:`LimitError` or :class:`PlacementError` naming the file).
 
