@@ -428,7 +428,12 @@ class ComponentKind(ObjectiveKind):
                                    f"nothing to correct")
 
 
-ENERGY, POINTS, COMPONENT = EnergyKind(), PointsKind(), ComponentKind()
+#: the energy objective kind (eqs 22-27)
+ENERGY = EnergyKind()
+#: the precision-point objective kind (eqs 28-30)
+POINTS = PointsKind()
+#: the component-wise objective kind (eqs 2-17, 27)
+COMPONENT = ComponentKind()
 #: the objective kinds by name, in the order files and help texts list them
 OBJECTIVE_KINDS = {kind.name: kind for kind in (ENERGY, POINTS, COMPONENT)}
 

@@ -79,7 +79,10 @@ class ResidualMeasure(Measure):
         return kind.residual_measure(np.maximum(beta, 0.0) * twoV)
 
 
-RATIO, RESIDUAL = RatioMeasure(), ResidualMeasure()
+#: β itself, the default measure
+RATIO = RatioMeasure()
+#: the residual after the correction, in the kind's units
+RESIDUAL = ResidualMeasure()
 #: the measures by name
 MEASURES = {measure.name: measure for measure in (RATIO, RESIDUAL)}
 
