@@ -102,7 +102,7 @@ class CandidateColumns:
         return self.candidates.size
 
     def __call__(self, J) -> np.ndarray:
-        """``Φ[:, J]`` (c, |J|) for candidate positions J (0-based)."""
+        """``Φ[:, J]`` (c, ``|J|``) for candidate positions J (0-based)."""
         return self.kind.columns(self, np.asarray(J, dtype=np.intp))
 
 
@@ -169,7 +169,7 @@ class Influence:
         return g, twoV
 
     def load_gram(self, objective: str | ObjectiveKind, J) -> np.ndarray:
-        """The measure's Gram matrix (|J|, |J|) of the load columns J: ``2V_ij`` with the
+        """The measure's Gram matrix (``|J|``, ``|J|``) of the load columns J: ``2V_ij`` with the
         2V of :meth:`load_terms` on its diagonal — ``F_iᵀ δ_j`` (energy, eqs 22-27),
         ``δ_c,iᵀ ξ δ_c,j`` (points, eqs 28-30), ``Σ_e δ_d,iᵀ k^e δ_d,j`` (component, eq 17).
         Random errors need it whole (:func:`vgtcore.correction.random_errors.principal_columns`)."""

@@ -115,7 +115,7 @@ class ObjectiveKind(ABC):
 
     @abstractmethod
     def columns(self, columns, J: np.ndarray) -> np.ndarray:
-        """``Φ[:, J]`` (c, |J|) for candidate positions J (0-based)."""
+        """``Φ[:, J]`` (c, ``|J|``) for candidate positions J (0-based)."""
 
     @abstractmethod
     def load_terms(self, influence, columns, diagonal: np.ndarray):
@@ -124,7 +124,7 @@ class ObjectiveKind(ABC):
 
     @abstractmethod
     def load_gram(self, influence, columns, J: np.ndarray) -> np.ndarray:
-        """The Gram matrix ``2V_ij`` (|J|, |J|) of the load columns J of an ``influence``,
+        """The Gram matrix ``2V_ij`` (``|J|``, ``|J|``) of the load columns J of an ``influence``,
         the 2V of :meth:`load_terms` on its diagonal."""
 
     # -- is there something to correct? ---------------------------------------------------
@@ -186,7 +186,7 @@ class EnergyKind(ObjectiveKind):
         columns.H_free = columns.H_c[columns.statics.free].tocsc()
 
     def columns(self, columns, J):
-        """``Φ[:, J] = H_fᵀ K_ff⁻¹ H_{f,J}``: |J| solves with the factor."""
+        """``Φ[:, J] = H_fᵀ K_ff⁻¹ H_{f,J}``: ``|J|`` solves with the factor."""
         Z = columns.statics.solve_free(columns.H_free[:, J].toarray())
         return np.asarray(columns.H_free.T @ Z)
 
