@@ -15,7 +15,7 @@ import pytest
 from placement.campaign.runner import run_campaign
 
 CSV_FILES = ("placements.csv", "scenarios.csv", "history.csv", "links.csv",
-             "configurations.csv", "coordinates.csv", "nodes.csv", "rods.csv")
+             "configurations.csv", "coordinates.csv", "nodes.csv", "rods.csv", "sizing.csv")
 #: columns that measure time, not results
 TIMING = ("seconds", "compute_seconds", "resumed")
 

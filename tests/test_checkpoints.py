@@ -43,7 +43,7 @@ checkpoint_every = 2
 samples = 200
 """
 TABLES = ("placements.csv", "scenarios.csv", "history.csv", "links.csv", "configurations.csv",
-          "nodes.csv", "rods.csv")
+          "nodes.csv", "rods.csv", "sizing.csv")
 
 
 def write_study(folder: Path, generations=8, name="small.toml") -> Path:

@@ -1,7 +1,9 @@
 """Phase 4 of a campaign: the CSV tables and ``summary.json``.
 
 ``placements.csv``, ``scenarios.csv``, ``history.csv``, ``links.csv`` (force and stroke of
-every link in every scenario, 10 significant digits), ``configurations.csv``, ``nodes.csv`` /
+every link in every scenario, 10 significant digits), ``sizing.csv`` (per u, the worst total
+axial load and stroke of each link of the best placement,
+:mod:`placement.campaign.tables.sizing`), ``configurations.csv``, ``nodes.csv`` /
 ``rods.csv`` (what the geometry plots need), ``coordinates.csv`` (every configuration's node
 coordinates, :mod:`placement.campaign.study.coordinates`), ``failures.csv`` and, with random load
 sets, ``random_errors.csv`` (:mod:`placement.campaign.tables.error_sources`), and ``summary.json``;
@@ -37,6 +39,7 @@ from placement.search import SearchResult, ScenarioSet
 from placement.search.lower_bounds import relative_gap
 from placement.campaign.phases.configurations import SolvedConfigurations
 from placement.campaign.tables.error_sources import failure_table, random_table
+from placement.campaign.tables.sizing import sizing_table
 from placement.campaign.tables.refinement import (check_table, refine_history, refinement_summary,
                                               refinement_table)
 from placement.campaign.phases.searches import run_seed
@@ -59,6 +62,8 @@ def write_outputs(study: Study, out: Path, configs: SolvedConfigurations, scenar
         write_csv(out / "check.csv", check_table(refinement))
     write_csv(out / "history.csv", history)
     write_csv(out / "links.csv", _links(study, configs, scenarios, results), digits=10)
+    write_csv(out / "sizing.csv", sizing_table(study, configs, scenarios, _best_results(results)),
+              digits=10)
     write_csv(out / "configurations.csv", configs.table)
     write_csv(out / "coordinates.csv", coordinates_frame(model, configs.names, configs.coords))
     failures, lost = failure_table(study, scenarios, results)
