@@ -16,7 +16,10 @@ relative). Sections:
 6. the links' forces, strokes and utilization: per best placement, each link's peak
    ``|force|`` and ``|stroke|`` over the scenarios, where they occur, and its mean utilization
    (``|f|`` in a scenario over its peak ``|f|``), with a heat map of the featured placement's;
-7. the provenance: versions, seeds, the inputs with their SHA-256 (and their copies),
+7. actuator sizing (``sizing.csv``): per u, each link of the best placement with its worst
+   total axial load in the corrected state, its largest tension and compression, its worst
+   stroke, where the worst load and stroke occur, and over how many scenarios;
+8. the provenance: versions, seeds, the inputs with their SHA-256 (and their copies),
    the SHA-256 of every CSV file, the compute time.
 """
 
@@ -65,6 +68,7 @@ def write_html_report(t: Tables) -> Path:
         ("β in every scenario", _heatmap(t)),
         ("Convergence of the methods", _convergence(t)),
         ("Forces, strokes and utilization of the links", _links(t, t.link_rows)),
+        ("Actuator sizing", _sizing(t.sizing)),
         ("Provenance", _provenance(t, summary)),
     ]
     title = html.escape(f"vgt campaign: {summary.get('study', t.folder.name)}")
@@ -396,6 +400,41 @@ def _links(t: Tables, links) -> str:
             + '<div style="max-height: 32em; overflow-y: auto; display: inline-block">'
             + table(header, rows, text_cols=(1, 2, 4), table_id="links-table") + "</div>"
             + _utilization_map(t, links, force_col, force_unit))
+
+
+def _sizing(sizing) -> str:
+    """The rows of sizing.csv: per u and link, the worst total axial load and stroke."""
+    if sizing is None:
+        return note("sizing.csv is not in the folder.")
+    load_col, force = unit_column(sizing.columns, "worst_load", "sizing.csv")
+    stroke_col, length = unit_column(sizing.columns, "worst_stroke", "sizing.csv")
+    tension, _ = unit_column(sizing.columns, "worst_tension", "sizing.csv")
+    compression, _ = unit_column(sizing.columns, "worst_compression", "sizing.csv")
+    rows = [[int(r["u"]), r["method"], r["link"], float(r[load_col]),
+             _where(r["load_worst_configuration"], r["load_worst_load_set"]),
+             float(r[tension]), float(r[compression]), float(r[stroke_col]),
+             _where(r["stroke_worst_configuration"], r["stroke_worst_load_set"]),
+             int(r["scenarios"])] for _, r in sizing.iterrows()]
+    header = ["u", "method", "link", f"worst load ({force})", "at (configuration / load set)",
+              f"tension ({force})", f"compression ({force})", f"worst stroke ({length})",
+              "at (configuration / load set)", "scenarios"]
+    notes = [str(n) for n in dict.fromkeys(sizing["note"].dropna()) if str(n)]
+    return (note("Per u, the best placement's links: the total axial load each actuator "
+                 "carries in the corrected state (its passive force plus the correction, "
+                 "tension positive; not the correction force of the table above), the "
+                 "largest of it in magnitude with its scenario, the largest tension and "
+                 "compression, and the largest stroke (positive extends the link) with its "
+                 "scenario, over the scenarios counted.")
+            + "".join(note(n) for n in notes)
+            + '<div style="max-height: 32em; overflow-y: auto; display: inline-block">'
+            + table(header, rows, text_cols=(1, 2, 4, 8), table_id="sizing-table") + "</div>")
+
+
+def _where(configuration, load_set) -> str:
+    """``m2 / tip`` of a scenario, empty without one."""
+    if pd.isna(configuration) or pd.isna(load_set):
+        return ""
+    return f"{configuration} / {load_set}"
 
 
 def _utilization_map(t: Tables, links, force_col: str, unit: str) -> str:

@@ -23,7 +23,9 @@ _TEXT = {c: str for c in ("method", "links", "configuration", "load_set", "worst
                           "component", "supported", "objective_kind", "aggregate", "link",
                           "source", "status", "reason", "choice", "sampled_links",
                           "refined_links", "start_configuration", "start_load_set",
-                          "measure", "unit", "limit")}
+                          "measure", "unit", "limit", "load_worst_configuration",
+                          "load_worst_load_set", "stroke_worst_configuration",
+                          "stroke_worst_load_set", "note")}
 #: integer columns that may be empty
 _INTEGERS = {"seed": "Int64", "worst_scenario": "Int64"}
 
@@ -79,6 +81,8 @@ class Tables:
                       for _, r in self.placements.iterrows()}
         self.link_rows = (read_table(folder, "links.csv") if (folder / "links.csv").is_file()
                           else None)          # force and stroke per link and scenario
+        self.sizing = (read_table(folder, "sizing.csv") if (folder / "sizing.csv").is_file()
+                       else None)             # worst total load and stroke per u and link
         self.saturated = self._saturated()
 
     def _saturated(self) -> dict[str, tuple[int, int]]:

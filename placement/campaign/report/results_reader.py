@@ -46,6 +46,12 @@ SCHEMA = {
         "need": ("method", "u", "scenario", "configuration", "load_set", "link"),
         "numbers": ("force_*", "stroke_*", "bound_*", "utilization"), "finite": ("u",),
         "flags": ("saturated",)},
+    "sizing.csv": {      # loads and strokes carry their unit; empty without fixed load sets
+        "need": ("method", "u", "link", "load_worst_configuration", "load_worst_load_set",
+                 "stroke_worst_configuration", "stroke_worst_load_set", "scenarios", "note"),
+        "numbers": ("worst_load_*", "worst_tension_*", "worst_compression_*",
+                    "worst_stroke_*", "worst_extension_*", "worst_retraction_*"),
+        "finite": ("u", "scenarios"), "flags": ()},
 }
 
 
@@ -61,6 +67,22 @@ def check_table(frame: pd.DataFrame, path: Path, name: str) -> None:
     spec = SCHEMA.get(name)
     if spec is not None:
         _check(frame, path, spec)
+    if name == "sizing.csv":
+        _check_sizing(frame, path, spec)
+
+
+def _check_sizing(frame: pd.DataFrame, path: Path, spec: dict) -> None:
+    """sizing.csv leaves its numbers empty only on a row over no scenario (every load set
+    random); on any other row an empty or non-finite number is an error."""
+    over = frame["scenarios"].to_numpy(float) > 0
+    for col in _matching(frame, spec["numbers"]):
+        bad = over & ~np.isfinite(frame[col].to_numpy(float))
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            value = frame[col].iloc[k]
+            got = "an empty cell" if pd.isna(value) else repr(str(value))
+            _fail(path, col, k, f"expected a finite number (the row is over "
+                                f"{int(frame['scenarios'].iloc[k])} scenarios), got {got}")
 
 
 def _check(frame: pd.DataFrame, path: Path, spec: dict) -> None:
