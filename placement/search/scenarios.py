@@ -345,6 +345,8 @@ def _columns(model: Model, name: str, spec) -> tuple[np.ndarray, np.ndarray]:
         return spec, np.zeros((spec.size, 0))
     mean = load_set_vector(model, name, spec)
     cols = load_columns(model, spec)
+    if not cols.random:                  # no error columns: no rod vectors to assemble
+        return mean, np.zeros((mean.size, 0))
     return mean, cols.error_forces(model)
 
 
