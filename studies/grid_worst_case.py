@@ -3,8 +3,9 @@
 A study (e.g. ``paper_vgt``, a 3^4 grid) promises for its best placement at each u the worst
 case over its configurations. This script judges those placements where a refined study
 (e.g. ``paper_vgt_refined``) looked: at every configuration of the refined study (sampled and
-added) and every point of its check sample, then by local maximizations of β over the
-actuator box (``placement.campaign.phases.workspace.maximize``) from the ``--starts`` worst of them.
+added) and every point of its check sample, then by local maximizations over the actuator box
+of the value the study's search minimizes (β, or what the study's robust, measure, limits and
+random sets make of it) (``placement.campaign.phases.workspace.maximize``) from the ``--starts`` worst of them.
 It writes one row per u: the placement, the value it was promised, the worst found and
 where, and the cost (the evaluation at every point, shared by all u, is counted in each
 row)::
@@ -52,7 +53,8 @@ def refined_points(folder: Path, actuators, unit: str = "m") -> np.ndarray:
 
 
 def judge(study, placements: pd.DataFrame, points: np.ndarray, starts: int) -> pd.DataFrame:
-    """Per placement: the worst β at the points, then from the ``starts`` worst of them."""
+    """Per placement: the worst value at the points, then from the ``starts`` worst of them
+    (each climbing its worst piece: load set and lost link)."""
     box = study.configurations.box
     rods = study.candidates
     length = study.model.units.length
@@ -66,11 +68,12 @@ def judge(study, placements: pd.DataFrame, points: np.ndarray, starts: int) -> p
     iterations = (study.refine or RefineOptions()).iterations
     rows = []
     for k, (_, row) in enumerate(placements.iterrows()):
-        worst = np.where(at["usable"][:, None], at["beta"][:, k], -np.inf)      # (n, L)
+        worst = np.where(at["usable"][:, None], at["value"][:, k], -np.inf)     # (n, L)
         found = {"value": float(worst.max()), "lengths": points[int(worst.max(1).argmax())]}
         solves, evaluations, seconds = at["direct_solves"], at["evaluations"], at["seconds"]
         for j in np.argsort(-worst.max(axis=1), kind="stable")[:starts]:
-            out = maximize(study, rods, positions[k], int(worst[j].argmax()),
+            load = int(worst[j].argmax())
+            out = maximize(study, rods, positions[k], (at["lost"][j, k, load], load),
                            box.unit(points[j]), at["solver_x"][j], iterations)
             solves, evaluations = solves + out["direct_solves"], evaluations + out["evaluations"]
             seconds += out["seconds"]

@@ -20,7 +20,7 @@ import pytest
 import placement.campaign.phases.refine as refine_module
 from placement.campaign.runner import run_campaign
 from placement.campaign.study.reader import load_study
-from placement.campaign.phases.workspace import maximize
+from placement.campaign.phases.workspace import INTACT, maximize
 from vgtcli import main
 from vgtcore import Influence, Statics
 from vgtcore.errors import ConvergenceError, SingularStructureError
@@ -134,7 +134,7 @@ def test_a_maximization_ends_at_a_local_maximum():
     positions = np.searchsorted(rods, model.rod_indices(["leg", "tr"]))
     box = study.configurations.box
     start = solve_direct(model, {"a1": 1.1, "a2": 1.3}).x
-    best = maximize(study, rods, positions, 1, box.unit([1.1, 1.3]), start, 30)
+    best = maximize(study, rods, positions, (INTACT, 1), box.unit([1.1, 1.3]), start, 30)
     q = np.asarray(best["lengths"])
     assert best["value"] == pytest.approx(best["beta"][1])
 

@@ -1,7 +1,12 @@
 """Refinement: the configurations between the samples that make the best placement worse.
 
 A placement's objective is its worst case over the sampled configurations, but between the
-samples β can be worse than at any of them. With ``refine = { rounds, starts, tol }`` (or
+samples its value can be worse than at any of them. The value at a configuration is the one
+the search minimizes, with everything the study asks for — the measure (β or the residual),
+pooled random load sets, force and stroke limits, the worst single link failure under
+``robust = "one-failure"`` — evaluated there by the search's own objective
+(:mod:`placement.campaign.phases.workspace`): refinement maximizes what the search minimizes,
+and its check evaluates the same. With ``refine = { rounds, starts, tol }`` (or
 ``vgt place --refine``) a campaign looks there, after its search phase, in rounds — a
 cutting-plane loop over configurations:
 
@@ -9,11 +14,11 @@ cutting-plane loop over configurations:
    scenario set) is evaluated on a probe sample of the box (a scrambled Sobol' sample of
    :meth:`~placement.campaign.study.types.RefineOptions.probe_points` points, seed stream
    ``SeedSequence([seed, 2, r])``, a new one each round r), then ``starts`` local
-   maximizations of β over the continuous actuator box
+   maximizations of the value over the continuous actuator box
    (:func:`placement.campaign.phases.workspace.maximize`) start from its ``starts`` worst points
-   among the configurations of the set and the probe's: from there, of β_l for that point's
-   worst load set l;
-2. every point found with ``max_l β_l(S_u; q) > v_u + tol`` is a configuration to add (one of
+   among the configurations of the set and the probe's: from there, of that point's worst
+   piece (its worst load set l, and under one-failure its worst lost link k);
+2. every point found with a value ``> v_u + tol`` is a configuration to add (one of
    a cluster closer than :data:`SAME_POINT` in unit coordinates); none at any u ends the
    refinement (*converged*);
 3. the configurations are added to the scenario set (their forms computed as in the
@@ -50,8 +55,9 @@ from placement.campaign.folder.outputs import plain
 from placement.campaign.phases.precompute import joined, precompute
 from placement.campaign.phases.searches import reevaluated, run_searches
 from placement.campaign.study.types import Study
-from placement.campaign.phases.workspace import evaluate_points, maximize
-from placement.search import ScenarioSet, SearchResult
+from placement.campaign.phases.workspace import (INTACT, evaluate_points, maximize, per_load,
+                                                  value_pieces)
+from placement.search import Problem, ScenarioSet, SearchResult
 
 #: found points closer than this (unit coordinates, max-norm) are one configuration
 SAME_POINT = 1e-3
@@ -116,28 +122,39 @@ def _best(results: list[SearchResult]) -> dict:
     return out
 
 
-def _starts(study: Study, configs: SolvedConfigurations, result: SearchResult,
-            probe: dict | None, k: int) -> list[dict]:
+def _starts(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,
+            result: SearchResult, probe: dict | None, k: int) -> list[dict]:
     """The starts of a result's maximizations: the ``starts`` worst among the configurations
-    of the set and the points of the round's probe sample, each with its worst load set,
-    worst first (configurations before probe points on ties)."""
+    of the set and the points of the round's probe sample, by the value the search minimizes
+    (:func:`~placement.campaign.phases.workspace.value_pieces`), each with its worst piece
+    (load set and lost link), worst first (configurations before probe points on ties)."""
     box = study.configurations.box
-    beta = result.per_scenario["beta"].to_numpy().reshape(-1, len(study.loads))
+    objective = Problem(scenarios, result.u, study.aggregate, robust=study.robust,
+                        measure=study.measure).objective()
+    value, beta, lost = per_load(*value_pieces(objective, result.positions), study.robust)
     unit = study.model.units.length
     lengths = configs.solved[[f"length_{a}_{unit}" for a in box.actuators]].to_numpy(float)
-    pool = [(beta[m].max(), 0, m) for m in range(len(beta))]
+    pool = [(value[m].max(), 0, m) for m in range(len(value))]
     if probe is not None:
-        pool += [(b.max(), 1, p) for p, (b, ok) in enumerate(zip(probe["beta"][:, k],
+        pool += [(b.max(), 1, p) for p, (b, ok) in enumerate(zip(probe["value"][:, k],
                                                                 probe["usable"])) if ok]
     pool.sort(key=lambda item: (-item[0], item[1], item[2]))
     out = []
-    for value, source, j in pool[:study.refine.starts]:
-        row = beta[j] if source == 0 else probe["beta"][j, k]
+    for v, source, j in pool[:study.refine.starts]:
+        rows = ((value[j], beta[j], lost[j]) if source == 0 else
+                (probe["value"][j, k], probe["beta"][j, k], probe["lost"][j, k]))
+        load = int(np.argmax(rows[0]))
         out.append({"label": configs.names[j] if source == 0 else f"probe {j + 1}",
-                    "load": int(np.argmax(row)), "beta": float(value),
+                    "load": load, "lost": int(rows[2][load]), "value": float(v),
+                    "beta": float(rows[1][load]),
                     "lengths": lengths[j] if source == 0 else probe["lengths"][j],
                     "x": configs.solver_coords[j] if source == 0 else probe["solver_x"][j]})
     return out
+
+
+def _lost_link(scenarios: ScenarioSet, positions, lost: int) -> str | None:
+    """The rod id of the lost link ``lost`` (an index into ``positions``), None for none."""
+    return None if lost == INTACT else scenarios.candidates[int(positions[lost])]
 
 
 def _round(study: Study, configs, scenarios: ScenarioSet, best: dict, r: int, ckpt, n_jobs,
@@ -156,18 +173,21 @@ def _round(study: Study, configs, scenarios: ScenarioSet, best: dict, r: int, ck
     tasks, args = [], []
     for k, u in enumerate(us):
         res = best[u]
-        for start in _starts(study, configs, res, probe, k):
+        for start in _starts(study, configs, scenarios, res, probe, k):
             tasks.append({"u": u, "value_before": res.objective, "start": start["label"],
                           "load": study.loads[start["load"]].name,
-                          "start_beta": start["beta"]})
-            args.append((study, scenarios.rod_indices, res.positions, start["load"],
+                          "start_beta": start["beta"], "start_value": start["value"],
+                          "start_lost": _lost_link(scenarios, res.positions, start["lost"])})
+            args.append((study, scenarios.rod_indices, res.positions,
+                         (start["lost"], start["load"]),
                          np.clip(box.unit(start["lengths"]), 0.0, 1.0), start["x"],
                          opts.iterations))
     with bar(len(tasks), f"refine (round {r})") as progress:
         points = []
-        for task, out in zip(tasks, parallel.parallel_imap(maximize, args, n_jobs=n_jobs)):
+        for task, arg, out in zip(tasks, args,
+                                  parallel.parallel_imap(maximize, args, n_jobs=n_jobs)):
             points.append(out)
-            task.update(_found(study, out))
+            task.update(_found(study, scenarios, arg[2], out))
             progress.update()
     added = _select(tasks, points, opts.tol)
     found = {"round": r, "tasks": tasks, "added": [int(k) for k in added],
@@ -188,14 +208,17 @@ def _probe_record(probe: dict | None, n: int) -> dict:
             **{k: probe[k] for k in ("direct_solves", "evaluations", "seconds")}}
 
 
-def _found(study: Study, out: dict) -> dict:
-    """The plain facts of one maximization (the point, its β, the counters)."""
+def _found(study: Study, scenarios: ScenarioSet, positions, out: dict) -> dict:
+    """The plain facts of one maximization of placement ``positions``: the point, its value
+    (the measure), β and the load set and lost link of its worst piece, the counters."""
     if out["value"] == -np.inf:                # not even the start could be used
         return {"value": None, "lengths": None, "direct_solves": out["direct_solves"],
                 "evaluations": out["evaluations"], "seconds": out["seconds"],
                 "message": out["message"]}
-    load = int(np.argmax(out["beta"]))
-    return {"value": out["value"], "worst_load": study.loads[load].name,
+    load = int(np.argmax(out["values"]))
+    return {"value": out["value"], "beta": float(out["beta"][load]),
+            "worst_load": study.loads[load].name,
+            "worst_lost": _lost_link(scenarios, positions, int(out["lost"][load])),
             "lengths": [float(x) for x in out["lengths"]], "z": [float(x) for x in out["z"]],
             "nit": out["nit"], "rigid_fit_residual": out["rigid_fit_residual"],
             "direct_solves": out["direct_solves"], "evaluations": out["evaluations"],
@@ -289,9 +312,10 @@ def _sobol(study: Study, n: int, stream) -> np.ndarray:
 
 def _evaluate(study: Study, scenarios: ScenarioSet, placements: list, lengths: np.ndarray,
               n_jobs, bar, desc: str, keep: bool = False) -> dict:
-    """β (n, P, L) of placements at points (n, d), in fixed chunks of :data:`CHECK_CHUNK`
-    (each a warm-started chain), with ``usable`` (n,), the counters and, with ``keep``, the
-    solver coordinates of every point."""
+    """The value of placements at points (n, d) per load set — ``value``, ``beta`` and
+    ``lost`` (n, P, L) of :func:`~placement.campaign.phases.workspace.evaluate_points` —, in
+    fixed chunks of :data:`CHECK_CHUNK` (each a warm-started chain), with ``usable`` (n,),
+    the counters and, with ``keep``, the solver coordinates of every point."""
     started = time.perf_counter()
     n = len(lengths)
     chunks = [slice(k, min(k + CHECK_CHUNK, n)) for k in range(0, n, CHECK_CHUNK)]
@@ -302,7 +326,7 @@ def _evaluate(study: Study, scenarios: ScenarioSet, placements: list, lengths: n
             parts.append(out)
             progress.update()
     out = {"lengths": lengths, "usable": np.concatenate([p["usable"] for p in parts]),
-           "beta": np.concatenate([p["beta"] for p in parts]),
+           **{key: np.concatenate([p[key] for p in parts]) for key in ("value", "beta", "lost")},
            "direct_solves": sum(p["direct_solves"] for p in parts),
            "evaluations": sum(p["evaluations"] for p in parts),
            "seconds": time.perf_counter() - started}
@@ -313,7 +337,8 @@ def _evaluate(study: Study, scenarios: ScenarioSet, placements: list, lengths: n
 
 def _check(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,
            record: Refinement, ckpt, n_jobs, bar) -> dict:
-    """β of the sampled and the refined choice at every u on the check sample."""
+    """The value of the sampled and the refined choice at every u on the check sample (per
+    load set: the measure, β and the lost link of its worst piece)."""
     if ckpt.has("refine_check"):
         return ckpt.load_json("refine_check")
     n = study.refine.check_points(_sampled(configs))
@@ -322,10 +347,12 @@ def _check(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,
                   + [record.final[u].positions for u in us])
     out = _evaluate(study, scenarios, placements, _sobol(study, n, [CHECK_STREAM]), n_jobs,
                     bar, "refine (check)")
-    beta = out["beta"]                                                    # (n, 2U, L)
+    U = len(us)                                                           # (n, 2U, L) each
     check = {"points": n, "lengths": out["lengths"].tolist(), "usable": out["usable"].tolist(),
-             "u": us, "beta_sampled": beta[:, :len(us)].tolist(),
-             "beta_refined": beta[:, len(us):].tolist(),
+             "u": us, **{f"{key}_{choice}": out[key][:, part].tolist()
+                         for key in ("beta", "value", "lost")
+                         for choice, part in (("sampled", slice(None, U)),
+                                              ("refined", slice(U, None)))},
              **{k: out[k] for k in ("direct_solves", "evaluations", "seconds")}}
     ckpt.save_json("refine_check", plain(check))
     return ckpt.load_json("refine_check")

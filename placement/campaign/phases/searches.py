@@ -74,10 +74,12 @@ def run_searches(study: Study, scenarios: ScenarioSet, ckpt, n_jobs, bar, links=
 
 
 def reevaluated(study: Study, result: SearchResult, scenarios: ScenarioSet) -> SearchResult:
-    """``result``'s placement judged on another scenario set; its search's counters, history,
-    info and time are kept (the per-scenario values are not search evaluations)."""
+    """``result``'s placement judged on another scenario set by the study's objective (its
+    aggregate, robust and measure); its search's counters, history, info and time are kept
+    (the per-scenario values are not search evaluations)."""
     quota = None if result.method == "reference" else study.max_per_component
-    problem = Problem(scenarios, result.u, study.aggregate, quota)
+    problem = Problem(scenarios, result.u, study.aggregate, quota, study.robust,
+                      measure=study.measure)
     objective = problem.objective()
     objective.evaluations = result.evaluations
     objective.scenario_evaluations = result.scenario_evaluations

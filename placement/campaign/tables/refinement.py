@@ -3,8 +3,10 @@
 * ``refinement.csv`` — one row per u: the sampled choice (links, objective on the sampled
   configurations, its worst found), the refined choice (links, objective at the end), the
   rounds that added configurations for u and how many, the final check, the cost;
-* ``check.csv`` — β of the sampled and the refined choice at every point of the check sample
-  (``status`` ``unreachable`` where the point cannot be assembled);
+* ``check.csv`` — the value of the sampled and the refined choice at every point of the check
+  sample (``status`` ``unreachable`` where the point cannot be assembled): β of its worst
+  load set, with the residual measure ``residual_<unit>`` beside it (the value itself), under
+  one-failure ``lost_link`` (the link whose loss is worst there);
 * rows of ``history.csv`` with method ``refine``: one per maximization (u, start, round);
 * ``summary.json``'s ``refinement``: options, box, rounds (per round the maximizations, the
   configurations added, the u run again, the probe sample), per u what was added (as
@@ -19,42 +21,75 @@ from dataclasses import asdict
 import numpy as np
 import pandas as pd
 
-from placement.campaign.tables.columns import links_text
+from placement.campaign.tables.columns import links_text, with_unit
 from placement.campaign.folder.outputs import plain
+from placement.search.objective.measures import unit as measure_unit
+
+
+def _residual(study) -> str | None:
+    """The column of the residual (``residual_<unit>``) with the residual measure, else None."""
+    if study.measure == "ratio":
+        return None
+    return with_unit("residual", measure_unit(study.objective, study.measure, study.model.units))
 
 
 def _check_arrays(record):
-    """(lengths (n, d), usable (n,), worst β over the load sets of the sampled and the
-    refined choice (n, U; −inf where unusable), and the index of that load set (n, U))."""
+    """(lengths (n, d), usable (n,), then for the sampled and the refined choice: the value
+    — the worst over the load sets of the measure — (n, U; −inf where unusable), the index of
+    that load set, β there and the index of its lost link among the placement's (n, U))."""
     c = record.check
     usable = np.array(c["usable"], dtype=bool)
     out = [np.array(c["lengths"], dtype=float), usable]
-    for key in ("beta_sampled", "beta_refined"):
-        beta = np.where(usable[:, None, None], np.array(c[key], dtype=float), -np.inf)
-        out += [beta.max(axis=2), beta.argmax(axis=2)]
+    for choice in ("sampled", "refined"):
+        beta = np.array(c[f"beta_{choice}"], dtype=float)
+        value = np.where(usable[:, None, None],
+                         np.array(c.get(f"value_{choice}", beta), dtype=float), -np.inf)
+        lost = np.array(c.get(f"lost_{choice}", np.full(beta.shape, -1)), dtype=np.intp)
+        load = value.argmax(axis=2)
+        pick = lambda a: np.take_along_axis(a, load[:, :, None], axis=2)[:, :, 0]
+        out.append((value.max(axis=2), load, pick(beta), pick(lost)))
     return out
 
 
+def _lost_links(record, choice: str, u: int, lost: np.ndarray) -> list[str]:
+    """The rod ids of lost links (indices into the placement of ``choice`` at u; "" for
+    none)."""
+    result = (record.sampled if choice == "sampled" else record.final)[u]
+    ids = [record.study.model.rod_ids[record.study.candidates[p]] for p in result.positions]
+    return [ids[k] if k >= 0 else "" for k in lost]
+
+
 def check_table(record) -> pd.DataFrame:
-    """check.csv: point, status, length_<actuator>_<unit>, u, choice, beta, load_set."""
-    box, loads = record.study.configurations.box, [ls.name for ls in record.study.loads]
-    unit = record.study.model.units.length
-    lengths, usable, sampled, s_load, refined, r_load = _check_arrays(record)
+    """check.csv: point, status, length_<actuator>_<unit>, u, choice, beta (of the worst
+    piece), [residual_<unit>: the value, with the residual measure], load_set, [lost_link,
+    under one-failure]."""
+    study = record.study
+    box, loads = study.configurations.box, [ls.name for ls in study.loads]
+    unit = study.model.units.length
+    residual = _residual(study)
+    lengths, usable, *choices = _check_arrays(record)
     frames = []
     for k, u in enumerate(record.check["u"]):
-        for choice, beta, load in (("sampled", sampled, s_load), ("refined", refined, r_load)):
-            frames.append(pd.DataFrame({
+        for choice, (value, load, beta, lost) in zip(("sampled", "refined"), choices):
+            frame = {
                 "point": np.arange(len(lengths)) + 1,
                 "status": np.where(usable, "ok", "unreachable"),
                 **{f"length_{a}_{unit}": lengths[:, i] for i, a in enumerate(box.actuators)},
-                "u": u, "choice": choice, "beta": np.where(usable, beta[:, k], np.nan),
-                "load_set": [loads[j] if ok else "" for j, ok in zip(load[:, k], usable)]}))
+                "u": u, "choice": choice, "beta": np.where(usable, beta[:, k], np.nan)}
+            if residual is not None:
+                frame[residual] = np.where(usable, value[:, k], np.nan)
+            frame["load_set"] = [loads[j] if ok else "" for j, ok in zip(load[:, k], usable)]
+            if study.robust != "none":
+                frame["lost_link"] = [name if ok else "" for name, ok in zip(
+                    _lost_links(record, choice, u, lost[:, k]), usable)]
+            frames.append(pd.DataFrame(frame))
     return pd.concat(frames, ignore_index=True)
 
 
 def _check_of(record, k: int, u: int) -> dict:
-    """The final check at the k-th u: points, unreachable, worst of each choice, passed."""
-    lengths, usable, sampled, _, refined, _ = _check_arrays(record)
+    """The final check at the k-th u: points, unreachable, worst of each choice (the value
+    the search minimizes), passed."""
+    lengths, usable, (sampled, *_), (refined, *_) = _check_arrays(record)
     box = record.study.configurations.box
     out = {"points": int(len(usable)), "unreachable": int((~usable).sum())}
     if not usable.any():
@@ -75,8 +110,13 @@ def _added_for(record, u: int) -> list[dict]:
             task = found["tasks"][k]
             if task["u"] == u:
                 out.append({"configuration": task["configuration"], "round": found["round"],
-                            "lengths": box.setting(task["lengths"]), "beta": task["value"],
-                            "load_set": task["worst_load"]})
+                            "lengths": box.setting(task["lengths"]),
+                            "beta": task.get("beta", task["value"]),
+                            **({"residual": task["value"]}
+                               if record.study.measure != "ratio" else {}),
+                            "load_set": task["worst_load"],
+                            **({"lost_link": task.get("worst_lost")}
+                               if record.study.robust != "none" else {})})
     return out
 
 
@@ -126,20 +166,33 @@ def refinement_table(record) -> pd.DataFrame:
 
 def refine_history(record) -> pd.DataFrame:
     """history.csv rows of the maximizations: method ``refine``, u, start (its index in the
-    round), generation (the round), evaluations, best (β found, the worst over the load
-    sets), the point's configuration when added, and the start."""
+    round), generation (the round), evaluations, best (the value found: the worst over the
+    load sets, and lost links, of the measure), the point's configuration when added, β of
+    its worst piece, and the start; with the residual measure ``worst_residual_<unit>`` and
+    ``start_residual_<unit>``, under one-failure ``worst_lost_link`` and
+    ``start_lost_link``."""
+    study = record.study
+    residual = _residual(study)
     rows = []
     for found in record.rounds:
         starts = {}
         for k, t in enumerate(found["tasks"]):
             j = starts[t["u"]] = starts.get(t["u"], -1) + 1
-            rows.append({"method": "refine", "u": t["u"], "start": j,
-                         "generation": found["round"], "evaluations": t["evaluations"],
-                         "best": t["value"], "worst_configuration": t.get("configuration", ""),
-                         "worst_load_set": t.get("worst_load", ""), "worst_beta": t["value"],
-                         "value_before": t["value_before"], "start_configuration": t["start"],
-                         "start_load_set": t["load"], "start_beta": t["start_beta"],
-                         "direct_solves": t["direct_solves"], "added": k in found["added"]})
+            row = {"method": "refine", "u": t["u"], "start": j,
+                   "generation": found["round"], "evaluations": t["evaluations"],
+                   "best": t["value"], "worst_configuration": t.get("configuration", ""),
+                   "worst_load_set": t.get("worst_load", ""),
+                   "worst_beta": t.get("beta", t["value"]),
+                   "value_before": t["value_before"], "start_configuration": t["start"],
+                   "start_load_set": t["load"], "start_beta": t["start_beta"],
+                   "direct_solves": t["direct_solves"], "added": k in found["added"]}
+            if residual is not None:
+                row[f"worst_{residual}"] = t["value"]
+                row[f"start_{residual}"] = t.get("start_value")
+            if study.robust != "none":
+                row["worst_lost_link"] = t.get("worst_lost") or ""
+                row["start_lost_link"] = t.get("start_lost") or ""
+            rows.append(row)
     return pd.DataFrame(rows)
 
 
