@@ -183,19 +183,18 @@ def test_a_bundled_study_without_limits_writes_what_it_wrote_before(tmp_path):
     assert summaries[0] == summaries[1]
 
 
-@pytest.mark.parametrize("extra,message", [
-    ({"limits": {"max_force": 1e3}}, "limits: force/stroke limits cannot be combined with "
-                                     "refine yet"),
-    ({"measure": "residual"}, "measure: measure = 'residual' cannot be combined with refine"),
-])
-def test_refinement_refuses_limits_and_the_residual_measure(extra, message):
-    """Refinement maximizes the unbounded β over the actuator box: a study that asks for it
-    with limits or the residual measure is refused in one line, not refined wrongly."""
+@pytest.mark.parametrize("extra", [{"limits": {"max_force": 1e3}},
+                                   {"measure": "residual", "require": 1e-4}])
+def test_refinement_takes_limits_and_the_residual_measure(extra):
+    """Refinement maximizes the value the search minimizes (tests/test_refine_compositions.py
+    checks the numbers): a study that asks for it with limits or the residual measure is
+    read, not refused."""
     path = ROOT / "studies" / "tilting_mast.toml"
     data = tomllib.loads(path.read_text(encoding="utf-8"))
     assert "refine" in data
-    study_from_dict(data, path)                                   # as it is: accepted
-    with pytest.raises(StudyError) as info:
-        study_from_dict({**data, **extra}, path)
-    text = str(info.value)
-    assert text.startswith(str(path)) and message in text and "\n" not in text
+    study = study_from_dict({**data, **extra}, path)
+    assert study.refine is not None
+    if "limits" in extra:
+        assert study.link_limits().limited(study.candidates)
+    else:
+        assert (study.measure, study.require) == ("residual", 1e-4)
