@@ -114,22 +114,40 @@ def run_static(args) -> None:
 
 
 def _random_static(args, model, statics, cases: dict) -> None:
-    """A random case: the standard deviations of the displacements and axial forces."""
-    _, d_std, _, N_std = random_statics(statics, cases)
+    """A (partly) random case: the standard deviations of the displacements and axial forces
+    over the random errors and, when the combination has a fixed part, their mean — the
+    fixed part's displacements and axial forces, under the keys of a fixed case."""
+    mean, d_std, N_mean, N_std = random_statics(statics, cases)
+    fixed = {c: f for c, f in cases.items() if not model.load_case(c).random}
+    units = model.units
     if args.json:
-        emit_json({"case": args.case, "random": True,
-                   "displacement_std": model.node_dict(d_std),
+        out = {"case": args.case, "random": True}
+        if fixed:
+            out.update(displacements=model.node_dict(mean),
+                       axial_forces=dict(zip(model.rod_ids, N_mean.tolist())))
+        emit_json({**out, "displacement_std": model.node_dict(d_std),
                    "axial_force_std": dict(zip(model.rod_ids, N_std.tolist()))})
         return
-    d = d_std.reshape(model.n_nodes, model.dim)
-    print(f"random load case {args.case}: zero mean; standard deviations, largest "
-          f"displacement {np.abs(d).max():.6g} m")
-    print("node" + "".join(f"{'std u' + DIRECTIONS[k]:>16}" for k in range(model.dim)))
+    d, s = mean.reshape(model.n_nodes, model.dim), d_std.reshape(model.n_nodes, model.dim)
+    random = ", ".join(c for c in cases if c not in fixed)
+    if fixed:
+        print(f"load case {args.case}: mean (the fixed part) max |displacement| "
+              f"{np.abs(d).max():.6g} {units.length}, energy {statics.energy(mean):.6g} "
+              f"{units.energy}; random errors of {random}: standard deviations, largest "
+              f"displacement {np.abs(s).max():.6g} {units.length}")
+    else:
+        print(f"random load case {args.case}: zero mean; standard deviations, largest "
+              f"displacement {np.abs(s).max():.6g} {units.length}")
+    columns = ([f"u{DIRECTIONS[k]} ({units.length})" for k in range(model.dim)] if fixed
+               else []) + [f"std u{DIRECTIONS[k]} ({units.length})" for k in range(model.dim)]
+    print("node" + "".join(f"{c:>18}" for c in columns))
     for i, n in enumerate(model.node_ids):
-        print(f"{n:<6}" + "".join(f"{v:16.6e}" for v in d[i]))
-    print(f"{'rod':<8}{'std axial force (N)':>22}")
-    for r, f in zip(model.rod_ids, N_std):
-        print(f"{r:<8}{f:22.6e}")
+        print(f"{n:<6}" + "".join(f"{v:18.6e}" for v in ([*d[i]] if fixed else []) + [*s[i]]))
+    forces = ([f"axial force ({units.force})"] if fixed else []) + [
+        f"std axial force ({units.force})"]
+    print(f"{'rod':<8}" + "".join(f"{c:>24}" for c in forces))
+    for r, f, f_std in zip(model.rod_ids, N_mean, N_std):
+        print(f"{r:<8}" + "".join(f"{v:24.6e}" for v in ([f] if fixed else []) + [f_std]))
 
 
 def _links(model, names: list[str]) -> list[str]:
