@@ -4,8 +4,9 @@ A study (e.g. ``paper_vgt``, a 3^4 grid) promises for its best placement at each
 case over its configurations. This script judges those placements where a refined study
 (e.g. ``paper_vgt_refined``) looked: at every configuration of the refined study (sampled and
 added) and every point of its check sample, then by local maximizations over the actuator box
-of the value the study's search minimizes (β, or what the study's robust, measure, limits and
-random sets make of it) (``placement.campaign.phases.workspace.maximize``) from the ``--starts`` worst of them.
+(``placement.campaign.phases.workspace.maximize``) from the ``--starts`` worst of them, of the
+value the study's search minimizes (β, or what its robust, measure, limits and random sets
+make of it).
 It writes one row per u: the placement, the value it was promised, the worst found and
 where, and the cost (the evaluation at every point, shared by all u, is counted in each
 row)::

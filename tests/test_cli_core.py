@@ -87,9 +87,9 @@ def test_static_of_a_fixed_and_a_random_case_reports_the_mean_beside_the_deviati
     lines = out.splitlines()
     assert code == 0 and "mean (the fixed part)" in lines[0] and "std uy (m)" in lines[1]
     row = next(line.split() for line in lines if line.startswith("n50 "))
+    at = slice(tip - 1, tip + 2)                                     # n50's x, y, z
     np.testing.assert_allclose([float(x) for x in row[1:]],
-                               [*delta[tip - 1:tip + 2], *nodes("displacement_std")[tip - 1:tip + 2]],
-                               rtol=1e-6)
+                               [*delta[at], *nodes("displacement_std")[at]], rtol=1e-6)
     # a random case alone: zero mean, no mean keys
     code, out, _ = run(capsys, "static", path, "--case", "fabrication", "--json")
     alone = json.loads(out)

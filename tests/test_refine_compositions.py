@@ -1,7 +1,7 @@
 """Refinement maximizes exactly the value the search minimizes, in every combination the
 search has: the worst single link failure (``robust = "one-failure"``), force limits (the
 bounded correction), the residual measure with a requirement, a random load set (the pooled
-ratio of expectations). On the tilting mast, over a box sampled by four Sobol' points (the
+ratio of expectations), and a random set under one-failure. On the tilting mast, over a box sampled by four Sobol' points (the
 worst configuration of each sampled choice lies between them, at a corner of the box), every
 number refinement reports is checked against the value computed directly: the direct
 position problem at the point, then ``vgtcore.correct`` link set by link set (each link
@@ -36,6 +36,10 @@ COMBINATIONS = {
     "residual": {"measure": "residual", "require": 1e-4},
     "random": {"loads": ["down_right", {"name": "fab", "kind": "random", "length_sigma": 2e-4}],
                "box": {"a1": [1.0, 1.3], "a2": [1.12, 1.2]}},
+    "random one-failure": {"loads": ["down_right", {"name": "fab", "kind": "random",
+                                                    "length_sigma": 2e-4}],
+                           "robust": "one-failure", "box": {"a1": [1.0, 1.3],
+                                                            "a2": [1.12, 1.2]}},
 }
 TIMING = ("seconds", "compute_seconds", "resumed")
 
@@ -44,7 +48,7 @@ def study_of(name: str):
     data = tomllib.loads(STUDY.read_text(encoding="utf-8"))
     extra = dict(COMBINATIONS[name])
     box = extra.pop("box", BOX)
-    data.update(name=f"tilting_mast_{name.replace('-', '_')}", refine=REFINE,
+    data.update(name=f"tilting_mast_{name.replace('-', '_').replace(' ', '_')}", refine=REFINE,
                 configurations={"sampling": "sobol", "n": 4, "seed": 1, "box": box}, **extra)
     return study_from_dict(data, STUDY, in_memory=True)
 
@@ -52,7 +56,7 @@ def study_of(name: str):
 @pytest.fixture(scope="module", params=list(COMBINATIONS))
 def refined(request, tmp_path_factory):
     study = study_of(request.param)
-    out = tmp_path_factory.mktemp(request.param) / "out"
+    out = tmp_path_factory.mktemp(request.param.replace(" ", "_")) / "out"
     result = run_campaign(study, output=out, quiet=True, plots=False)
     return request.param, study, result, out
 
@@ -133,7 +137,7 @@ def test_every_value_refinement_reports_is_the_direct_one(refined):
     # the check evaluated the same value
     check = pd.read_csv(out / "check.csv", keep_default_na=False)
     column = "beta" if study.measure == "ratio" else "residual_J"
-    assert list(check.columns[-2:]) == (["load_set", "lost_link"] if name == "one-failure"
+    assert list(check.columns[-2:]) == (["load_set", "lost_link"] if study.robust != "none"
                                         else [column, "load_set"])
     for choice, links in (("sampled", sampled), ("refined", chosen)):
         rows = check[(check["choice"] == choice) & (check["status"] == "ok")].head(4)
