@@ -23,7 +23,8 @@ _TEXT = {c: str for c in ("method", "links", "configuration", "load_set", "worst
                           "component", "supported", "objective_kind", "aggregate", "link",
                           "source", "status", "reason", "choice", "sampled_links",
                           "refined_links", "start_configuration", "start_load_set",
-                          "measure", "unit", "limit")}
+                          "measure", "unit", "limit", "lost_link", "worst_lost_link",
+                          "start_lost_link")}
 #: integer columns that may be empty
 _INTEGERS = {"seed": "Int64", "worst_scenario": "Int64"}
 
