@@ -25,7 +25,8 @@ _TEXT = {c: str for c in ("method", "links", "configuration", "load_set", "worst
                           "refined_links", "start_configuration", "start_load_set",
                           "measure", "unit", "limit", "load_worst_configuration",
                           "load_worst_load_set", "stroke_worst_configuration",
-                          "stroke_worst_load_set", "note")}
+                          "stroke_worst_load_set", "note", "lost_link", "worst_lost_link",
+                          "start_lost_link")}
 #: integer columns that may be empty
 _INTEGERS = {"seed": "Int64", "worst_scenario": "Int64"}
 
