@@ -101,6 +101,13 @@ class ObjectiveKind(ABC):
         """(V, v): the residuals of ``delta`` and of the ``corrected`` shape δ* (eq 21)."""
         return self.residual(statics, delta), self.residual(statics, corrected)
 
+    def applied_parts(self, statics, delta: np.ndarray, S: np.ndarray, f: np.ndarray) -> dict:
+        """The per-component corrections ``{name: ComponentCorrection}`` of given forces f (u,)
+        of the links S, which :meth:`residuals` sums (empty but for the component kind: the
+        other kinds' residual is that of the assembled δ* = δ + U f;
+        :func:`vgtcore.correction.applied.apply_strokes`)."""
+        return {}
+
     @abstractmethod
     def correct_fields(self, statics, D: np.ndarray, S: np.ndarray, U: np.ndarray):
         """(V (n,), v (n,), f (u, n)): n displacement fields D (N, n) corrected by the links
@@ -351,6 +358,26 @@ class ComponentKind(ObjectiveKind):
             parts[name] = ComponentCorrection(tuple(ids[S[j]] for j in mine), f_e, V_e,
                                               v_after, v_after / V_e if V_e > 0 else None)
         return f, None if bound is None else active, parts
+
+    def applied_parts(self, statics, delta, S, f):
+        """Per component, the links that lie in it with their given forces ``f[mine]`` in
+        local axes (eqs 17, 20-22): ``v^e = ½ (δ_d + U^e f^e)ᵀ k^e (δ_d + U^e f^e)``, as
+        :meth:`forces` computes it for the optimal ones; a component without links keeps
+        v^e = V^e."""
+        model = statics.model
+        ids = model.rod_ids
+        parts = {}
+        for name, comp in build_components(model).items():
+            _, d_def = comp.split(comp.to_local(delta))
+            V_e = comp.energy(d_def)
+            mine = np.flatnonzero(np.isin(S, comp.rods))
+            f_e, v_after = np.asarray(f, dtype=float)[mine], V_e
+            if mine.size:
+                U_e = comp.pinv_apply(local_rod_vectors(comp, model, S[mine]))
+                v_after = comp.energy(d_def + U_e @ f_e)
+            parts[name] = ComponentCorrection(tuple(ids[S[j]] for j in mine), f_e, V_e,
+                                              v_after, v_after / V_e if V_e > 0 else None)
+        return parts
 
     def residuals(self, statics, delta, corrected, parts):
         """The sums of the components' V^e and v^e (the components corrected apart, not the
