@@ -28,6 +28,7 @@ from placement.errors import StudyError
 
 from placement.campaign.study.types import STUDY_HINT, Configurations, RefineOptions, Study
 from placement.campaign.study.configurations import read_configurations_key
+from placement.campaign.study.compensation import read_compensation_key
 from placement.campaign.study.limits import KEYS as ACTUATOR_KEYS, read_actuator_keys
 from placement.campaign.study.loads import read_loads, read_monte_carlo
 from placement.parallel import BACKENDS, check_jobs
@@ -48,7 +49,8 @@ CAMPAIGN_KEYS = {"checkpoint_every": 1, "seed": 0}
 TOP_KEYS = {"$schema", "name", "description", "model", "reduced", "links", "objective",
             "aggregate", "methods", "seed", "n_jobs", "backend", "storage", "output",
             "candidates", "configurations", "loads", "reference", "max_per_component",
-            "export", "robust", "monte_carlo", "refine", "resources", *ACTUATOR_KEYS,
+            "export", "robust", "monte_carlo", "refine", "resources", "compensation",
+            *ACTUATOR_KEYS,
             *METHODS}
 #: method options for which a study writes 0 to mean "none" (``stall = 0``: never stop)
 ZERO_IS_NONE = ("stall",)
@@ -120,6 +122,8 @@ def study_from_dict(data: dict, path, models: dict | None = None,
     monte_carlo = read_monte_carlo(v, data.get("monte_carlo"))
     export = _export(v, data.get("export", []))
     refine = _refine(v, data.get("refine"), aggregate, configs)
+    compensation = read_compensation_key(v, data.get("compensation"), configs, loads, model,
+                                         resources)
     storage, storage_note = _check_demands(v, methods, options, links, candidates.size,
                                            configs.count, loads, model, objective, storage,
                                            resources)
@@ -133,7 +137,8 @@ def study_from_dict(data: dict, path, models: dict | None = None,
                  candidates=candidates, configurations=configs, loads=loads,
                  reference=reference, max_per_component=quota, robust=robust, resources=resources,
                  monte_carlo=monte_carlo, inputs=tuple(dict.fromkeys(inputs)), export=export,
-                 document=copy.deepcopy(data), in_memory=in_memory, refine=refine, **actuators)
+                 document=copy.deepcopy(data), in_memory=in_memory, refine=refine,
+                 compensation=compensation, **actuators)
 
 
 def _check_combination(v, actuators: dict, robust: str, loads, model, refine,

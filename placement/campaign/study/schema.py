@@ -18,7 +18,7 @@ from vgtcore.export import EXPORT_FORMATS
 from vgtcore.model import ROD_KINDS
 
 from placement.campaign.study.designs import DESIGNS
-from placement.campaign.study.types import RefineOptions
+from placement.campaign.study.types import CompensationOptions, RefineOptions
 from placement.campaign.study.configurations import CONFIG_KINDS, UNREACHABLE
 from placement.campaign.study.reader import CAMPAIGN_KEYS, ZERO_IS_NONE
 from placement.parallel import BACKENDS
@@ -136,6 +136,17 @@ def _refine() -> dict:
                            "(aggregate max, a grid or a sampling design)"}
 
 
+def _compensation() -> dict:
+    """The ``compensation`` table, from
+    :class:`~placement.campaign.study.types.CompensationOptions`."""
+    return {"type": "object", "additionalProperties": False,
+            "properties": {name: _option(spec, name)
+                           for name, spec in describe(CompensationOptions).items()},
+            "description": "compensation tables: the best placements' strokes per "
+                           "configuration and load set, their interpolant over the actuator "
+                           "box and its measured error (a grid or a sampling design)"}
+
+
 def _properties() -> dict:
     load_set = {"oneOf": [
         {"type": "string", "minLength": 1,
@@ -180,6 +191,7 @@ def _properties() -> dict:
             "default": {"kinds": ["rod"]}},
         "configurations": _configurations(),
         "refine": _refine(),
+        "compensation": _compensation(),
         "loads": {"type": "array", "items": load_set, "minItems": 1},
         "reference": {**_STRINGS, "minItems": 1},
         "max_per_component": {"oneOf": [

@@ -16,6 +16,7 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     candidates = { kinds = ["rod"] }        # or a list of rod ids / groups, or "all"
     robust = "none"                         # or "one-failure": worst over one lost link
     refine = { rounds = 3, starts = 4, tol = 1e-4 }   # worst configurations between samples
+    compensation = { check = 64 }           # strokes per configuration, their interpolant
     measure = "ratio"                       # ratio | residual (then: require = 1e-4)
     [configurations]                        # one of: files, grid, sequence, trajectory, sampling
     grid = { a1 = { steps = 3 }, a2 = [3.0, 3.4] }
@@ -31,7 +32,8 @@ A study is a TOML file (every key, with a complete example, in ``docs/study-form
     configurations = 200_000                # (placement.search.resources)
 
 This module holds the resolved study (:class:`Study`, :class:`LoadSet`,
-:class:`Configurations`, :class:`RefineOptions`, :class:`StudyLimits`);
+:class:`Configurations`, :class:`RefineOptions`, :class:`CompensationOptions`,
+:class:`StudyLimits`);
 :mod:`placement.campaign.study.reader` reads and validates the file.
 """
 
@@ -158,6 +160,33 @@ class RefineOptions:
         return 1 << (want - 1).bit_length()
 
 
+#: the interpolants of the strokes over the actuator box (``compensation.interpolant``):
+#: ``auto`` picks one (:mod:`placement.campaign.phases.interpolant`)
+INTERPOLANTS = ("auto", "linear", "cubic", "thin-plate")
+
+
+@dataclass(frozen=True)
+class CompensationOptions:
+    """``[compensation]``: the strokes of the best placement of every u per configuration and
+    load set, their interpolant over the actuator box and its error, measured on a fresh
+    Sobol' sample (:mod:`placement.campaign.phases.compensation`)."""
+
+    check: int = option(64, "int", lower=1,
+                        doc="points of the Sobol' sample where the interpolant's error is "
+                            "measured (rounded up to a power of 2)")
+    interpolant: str = option("auto", "choice", choices=INTERPOLANTS,
+                              doc="linear or cubic on a grid, thin-plate anywhere; auto: cubic "
+                                  "on a complete grid of 4 or more levels per actuator, linear "
+                                  "on a coarser one, thin-plate otherwise")
+
+    def __post_init__(self):
+        check_options(self, "compensation", StudyError)
+
+    def check_points(self) -> int:
+        """Points of the check sample: the power of 2 at or above ``check``."""
+        return 1 << (self.check - 1).bit_length()
+
+
 @dataclass(frozen=True, eq=False)
 class Study:
     """A validated study with its models loaded (see the module docstring for the keys).
@@ -203,6 +232,7 @@ class Study:
     limits: StudyLimits | None = None
     measure: str = "ratio"
     require: float | None = None
+    compensation: CompensationOptions | None = None
 
     @property
     def solver_model(self):
