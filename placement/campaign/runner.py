@@ -10,8 +10,12 @@ uninterrupted run:
 3. **search** — every method for every u (:mod:`placement.campaign.phases.searches`);
 4. **refinement**, when the study asks for it — configurations between the samples that make
    the best placements worse, added, and the search run again (:mod:`placement.campaign.phases.refine`);
-5. **outputs** — tables and ``summary.json`` (:mod:`placement.campaign.tables.write`) and the
-   plots (:mod:`placement.campaign.report.plots`); then the checkpoint is removed.
+5. **compensation**, when the study asks for it — the best placements' strokes per
+   configuration and load set, their interpolant and its error
+   (:mod:`placement.campaign.phases.compensation`);
+6. **outputs** — tables and ``summary.json`` (:mod:`placement.campaign.tables.write`,
+   :mod:`placement.campaign.tables.compensation`) and the plots
+   (:mod:`placement.campaign.report.plots`); then the checkpoint is removed.
 
 A study built in code (in memory, :mod:`placement.campaign.study.builder`) is hashed from its
 serialized form, and that form is written into ``<out>/inputs/`` so that ``vgt place
@@ -33,6 +37,7 @@ from tqdm import tqdm
 
 from placement import parallel
 from placement.campaign.phases.configurations import solve_configurations
+from placement.campaign.phases.compensation import compensate
 from placement.campaign.report.exports import export_best
 from placement.campaign.folder.outputs import INPUTS_DIR, copy_inputs, output_folder
 from placement.campaign.phases.precompute import precompute
@@ -43,6 +48,7 @@ from placement.campaign.phases.refine import refine as run_refinement
 from placement.campaign.study.builder import input_digests, write_study
 from placement.campaign.study.reader import load_study, with_refinement
 from placement.campaign.tables.write import write_outputs
+from placement.campaign.tables.compensation import write_compensation
 from placement.search import ScenarioSet, SearchResult
 
 
@@ -75,6 +81,13 @@ class CampaignResult:
                          f"{d['sampled_choice_worst']:.6g}) -> {d['after']['objective']:.6g} "
                          f"({' '.join(d['after']['links'])}); {len(d['added'])} configuration(s) "
                          f"added; check: {verdict}")
+        comp = self.summary.get("compensation", {})
+        for d in comp.get("per_u", []):
+            lines.append(f"  compensation u = {d['u']:<3} {comp['interpolant']} interpolant: "
+                         + (f"beta excess worst {d['beta_excess_max']:.3g}, mean "
+                            f"{d['beta_excess_mean']:.3g} on {d['usable']} of {d['points']} "
+                            f"check points" if d["usable"] else
+                            "no check point could be assembled"))
         unreachable = self.summary.get("unreachable", [])
         if unreachable:
             lines.append(f"  {len(unreachable)} setting(s) skipped: they cannot be assembled "
@@ -121,6 +134,8 @@ def run_campaign(study, output=None, resume: bool = False, force: bool = False,
             if study.refine is not None:
                 configs, scenarios, results, refinement = run_refinement(
                     study, configs, scenarios, results, ckpt, n_jobs, bar)
+            compensation = (compensate(study, configs, results, ckpt, n_jobs, bar)
+                            if study.compensation is not None else None)
         if study.in_memory:      # built in code: its serialized form is what is hashed and kept
             write_study(study, out / INPUTS_DIR / f"{study.name}.toml")
         inputs = ({name: {"sha256": digest} for name, digest in hashes.items()}
@@ -128,6 +143,8 @@ def run_campaign(study, output=None, resume: bool = False, force: bool = False,
         summary = write_outputs(study, out, configs, scenarios, results,
                                 seconds=time.perf_counter() - started, resumed=resuming,
                                 inputs=inputs, refinement=refinement)
+        if compensation is not None:
+            summary = write_compensation(compensation, out, summary)
         export_best(study, out, configs, scenarios, results,
                     study.export if export is None else tuple(export))
         if plots:
