@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "vgtcli.mechanics",
     "vgtcli.position",
     "vgtcli.place",
+    "vgtcli.compensate",
     "vgtcli.search",
     "vgtcli.plot",
     "vgtcli.export",
