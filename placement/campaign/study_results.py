@@ -21,11 +21,14 @@ from placement.search import ScenarioSet
 #: the CSV tables of a campaign, by name (``placements`` for ``placements.csv``)
 TABLES = ("placements", "scenarios", "history", "links", "configurations", "coordinates",
           "nodes", "rods")
+#: the tables a campaign writes only when its study asks (``[compensation]``)
+OPTIONAL_TABLES = ("compensation", "compensation_error")
 
 
 @dataclass(frozen=True, eq=False)
 class StudyResult:
-    """A finished study: ``tables`` {name: DataFrame} (:data:`TABLES`), ``summary`` (the
+    """A finished study: ``tables`` {name: DataFrame} (:data:`TABLES`, and those of
+    :data:`OPTIONAL_TABLES` the study wrote), ``summary`` (the
     ``summary.json`` dict), ``scenario_set`` (the :class:`~placement.search.ScenarioSet`),
     ``results`` (every :class:`~placement.search.SearchResult`), ``output`` (the folder, or
     None when the run was kept in memory only)."""
@@ -108,4 +111,8 @@ def _tables(folder: Path) -> dict:
         frame = pd.read_csv(folder / f"{name}.csv", dtype=dtypes, keep_default_na=False,
                             na_values=[""])
         out[name] = frame
+    for name in OPTIONAL_TABLES:
+        if (folder / f"{name}.csv").is_file():
+            out[name] = pd.read_csv(folder / f"{name}.csv", dtype=dtypes,
+                                    keep_default_na=False, na_values=[""])
     return out

@@ -48,6 +48,7 @@ from vgtcore.member_checks import member_checks
 from vgtcore.statics import Statics
 
 from placement import parallel
+from placement.errors import PlacementError
 from placement.campaign.phases.configurations import SOLVED, SolvedConfigurations
 from placement.campaign.phases.interpolant import GRID_KINDS, StrokeInterpolant, resolve
 from placement.campaign.phases.workspace import Unusable, Workspace
@@ -130,12 +131,19 @@ def compensate(study: Study, configs: SolvedConfigurations, results: list[Search
 
 
 def interpolant(comp: Compensation, u: int) -> StrokeInterpolant:
-    """The interpolant of u's strokes, columns (load set, link) load set major."""
+    """The interpolant of u's strokes, columns (load set, link) load set major; a
+    :class:`~placement.errors.PlacementError` naming the study when the configurations
+    assembled cannot carry it (too few, or all on a line for the thin-plate spline)."""
     rows = comp.interpolant_rows()
     e = comp.table[u]["stroke"][rows]
     box = comp.study.configurations.box
-    return StrokeInterpolant(comp.interpolant, box.lower, box.upper, comp.lengths[rows],
-                             e.reshape(len(rows), -1))
+    try:
+        return StrokeInterpolant(comp.interpolant, box.lower, box.upper, comp.lengths[rows],
+                                 e.reshape(len(rows), -1))
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise PlacementError(f"{comp.study.path}: compensation: the {comp.interpolant} "
+                             f"interpolant cannot be built on the {len(rows)} configurations "
+                             f"assembled ({' '.join(str(exc).split())})") from None
 
 
 def _best(results: list[SearchResult]) -> dict:
