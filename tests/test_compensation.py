@@ -20,6 +20,7 @@ from scipy.sparse.linalg import spsolve
 from scipy.stats import qmc
 
 import placement.campaign.phases.compensation as compensation_module
+from placement import run_study
 from placement.campaign import study_from_dict
 from placement.campaign.runner import run_campaign
 from placement.errors import StudyError
@@ -176,9 +177,10 @@ def test_random_load_sets_are_left_out_with_the_reason(tmp_path):
                                         "a2": {"steps": 2}}},
             "compensation": {"check": 4}}
     out = tmp_path / "out"
-    run_campaign(study_from_dict(data, tmp_path / "s.toml", models={"model": model}),
-                 output=out, quiet=True, plots=False)
+    result = run_study(study_from_dict(data, tmp_path / "s.toml", models={"model": model}),
+                       output=out, plots=False)
     assert set(table(out)["load_set"]) == {"down_right"}
+    assert len(result.tables["compensation"]) == 4 and len(result.tables["compensation_error"]) == 1
     record = json.loads((out / "summary.json").read_text())["compensation"]
     assert record["load_sets"] == ["down_right"] and record["interpolant"] == "linear"
     assert "zero mean" in record["left_out"]["fab"]
@@ -387,3 +389,20 @@ def test_bad_compensation_keys_are_refused_in_one_line(tmp_path):
         assert words in message, message
     study = study_from_dict({**base, "configurations": sobol}, path)
     assert study.compensation.interpolant == "auto" and study.compensation.check_points() == 64
+
+
+def test_the_bundled_study_prints_what_docs_cli_shows(tmp_path, capsys):
+    out = tmp_path / "out"
+    run_campaign(ROOT / "studies" / "tilting_mast_compensation.toml", output=out, quiet=True,
+                 plots=False)
+    page = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    excerpt = re.search(r"^<!-- compensate output -->\n```text\n(.*?)^```", page,
+                        flags=re.S | re.M).group(1).splitlines()
+    assert main(["compensate", str(out), "--u", "2", "--at", "a1=1.25,a2=0.95"]) == 0
+    assert capsys.readouterr().out.splitlines() == excerpt
+    row = error_row(out)
+    assert row["interpolant"] == "cubic" and row["points"] == row["usable"] == 256
+    worst, mean = map(float, re.search(r"β at most (\S+) above the exact correction's, (\S+) "
+                                       r"on average", " ".join(page.split())).groups())
+    assert worst == pytest.approx(row["beta_excess_max"], rel=0.05)
+    assert mean == pytest.approx(row["beta_excess_mean"], rel=0.05)
