@@ -323,12 +323,14 @@ def test_same_answers_with_other_n_jobs_after_an_interruption(grids, tmp_path, m
     monkeypatch.setattr(compensation_module, "check_chunk", real)
     run_campaign(tmp_path / "study.toml", output=tmp_path / "out", quiet=True, plots=False,
                  resume=True, n_jobs=2)
-    for name in ("compensation.csv", "compensation_error.csv"):
-        assert (reference / name).read_bytes() == (tmp_path / "out" / name).read_bytes()
-    a, b = (json.loads((d / "summary.json").read_text())["compensation"]
-            for d in (reference, tmp_path / "out"))
-    a.pop("seconds"), b.pop("seconds")
-    assert a == b
+    parallel = run(tmp_path / "parallel", study_text(grid(5)), n_jobs=2)   # every chunk a task
+    for folder in (tmp_path / "out", parallel):
+        for name in ("compensation.csv", "compensation_error.csv"):
+            assert (reference / name).read_bytes() == (folder / name).read_bytes()
+        a, b = (json.loads((d / "summary.json").read_text())["compensation"]
+                for d in (reference, folder))
+        a.pop("seconds"), b.pop("seconds")
+        assert a == b
 
 
 def test_a_study_without_the_key_writes_what_it_wrote(grids, tmp_path, same_outputs):
