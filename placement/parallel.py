@@ -21,6 +21,11 @@ unblocks them), then ignore Ctrl-C — the parent handles it — and leave as so
 parent process is gone, even after a ``kill -9`` of it (``_worker_start``).
 :func:`stop_workers` closes the result iterators an interrupt left open and kills the
 workers, quietly (an interrupted command calls it before it prints its one line).
+
+:func:`one_blas_thread` runs a block with BLAS on one thread (results that do not depend on
+n_jobs: a multi-threaded product sums in another order), through one threadpoolctl
+controller per process — a fresh ``threadpool_limits`` rescans every loaded library each
+time (about 4 ms), which small per-configuration blocks paid again and again.
 """
 
 from __future__ import annotations
@@ -36,10 +41,23 @@ from numbers import Integral
 
 import joblib
 from joblib.parallel import LokyBackend, get_active_backend
+from threadpoolctl import ThreadpoolController
 
 from placement.errors import PlacementError
 
 BACKENDS = ("loky", "threading", "dask")
+
+#: this process's threadpoolctl controller, made on first use (the BLAS libraries are
+#: loaded by then: numpy and scipy are imported before any block runs)
+_controller: ThreadpoolController | None = None
+
+
+def one_blas_thread():
+    """A context manager: BLAS on one thread inside the block, as before it after."""
+    global _controller
+    if _controller is None:
+        _controller = ThreadpoolController()
+    return _controller.limit(limits=1, user_api="blas")
 
 
 def check_jobs(n_jobs, where: str = "n_jobs") -> int | None:

@@ -178,3 +178,18 @@ def test_while_the_workers_stop_only_the_pool_s_own_threads_fail_quietly(monkeyp
             thread.start()
             thread.join()
     assert printed == ["mine"] and threading.excepthook is hook     # and put back after
+
+
+def test_one_blas_thread_limits_blas_inside_the_block_and_restores_it_after():
+    """The cached controller limits every loaded BLAS to one thread, and puts back what it
+    found (the precompute, the lazy blocks and the workspace run their products in it)."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        with parallel.one_blas_thread():
+            assert blas_threads() and set(blas_threads()) == {1}
+        assert blas_threads() == before

@@ -24,11 +24,12 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from vgtcore.correction.influence import CandidateColumns
 from vgtcore.linalg import BLOCKED_RHS
 from vgtcore.statics import Statics
+
+from placement.parallel import one_blas_thread
 
 #: candidates per cached column block: as many right-hand sides as the band solves of
 #: :mod:`vgtcore.statics` need to switch to level-3 BLAS (a block of fewer is solved column
@@ -141,7 +142,7 @@ class LazyPhi:
             self._sources = [CandidateColumns(Statics(model), self.rods, self.objective)
                              for model in self.models]
         J = block_positions(b, self.shape[1])
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             return np.stack([columns(J).T for columns in self._sources], axis=-1)
 
     # -- the cache -------------------------------------------------------------------------
@@ -166,7 +167,7 @@ class LazyPhi:
             keep = np.zeros(self.slots, dtype=bool)
             keep[self._slot_of[blocks[self._slot_of[blocks] >= 0]]] = True
             order = np.argsort(np.where(keep, np.iinfo(np.int64).max, self._used), kind="stable")
-            with threadpool_limits(limits=1, user_api="blas"):    # as in the precompute
+            with one_blas_thread():    # as in the precompute
                 for b, slot in zip(missing, order[:missing.size]):
                     if self._block_in[slot] >= 0:
                         self._slot_of[self._block_in[slot]] = -1

@@ -43,7 +43,6 @@ from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from vgtcore.correction.bounded import box_qp
 from vgtcore.errors import ModelError, VGTError
@@ -60,7 +59,7 @@ from vgtcore.statics import Statics
 from placement.errors import PlacementError
 
 from placement.search.lazy import LazyPhi, available_memory, diagonal_blocks
-from placement.parallel import effective_jobs, parallel_map
+from placement.parallel import effective_jobs, one_blas_thread, parallel_map
 
 #: chunks of configurations per worker in :func:`build_scenarios` (more than one, so that
 #: configurations of unequal cost still keep every worker busy)
@@ -427,7 +426,7 @@ def _configuration_forms(names, models, candidates: np.ndarray, loads: dict,
     matrix product sums in another order, and the results must not depend on n_jobs.
     """
     layout = layout or (0,) * len(loads)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         parts = [_configuration_form(n, m, candidates, loads, kind, lazy, layout)
                  for n, m in zip(names, models)]
     return tuple(np.stack(arrays) for arrays in zip(*parts))

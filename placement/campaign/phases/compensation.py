@@ -39,7 +39,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from vgtcore.correction.applied import apply_strokes
 from vgtcore.correction.direct import correct
@@ -223,7 +222,7 @@ def table_chunk(model, coords, placements, loads, objective: str, limits) -> dic
     n, L = len(coords), len(loads)
     out = {f"{a}_u{u}": np.empty((n, L) if a == "beta" else (n, L, u))
            for u, _ in placements for a in TABLE_ARRAYS}
-    with threadpool_limits(limits=1, user_api="blas"):
+    with parallel.one_blas_thread():
         for m, x in enumerate(coords):
             statics = Statics(model.with_coords(x))
             for u, links in placements:
@@ -294,7 +293,7 @@ def check_chunk(study: Study, placements, loads, lengths, strokes: dict) -> dict
            for u, _ in placements for a in CHECK_ARRAYS}
     usable = np.zeros(n, dtype=bool)
     limits = _limits(study)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with parallel.one_blas_thread():
         ws = Workspace(study, study.candidates)
         here = None
         for k, q in enumerate(np.asarray(lengths, dtype=float)):

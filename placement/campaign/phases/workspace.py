@@ -57,13 +57,13 @@ from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import minimize
-from threadpoolctl import threadpool_limits
 
 from vgtcore.errors import ConvergenceError, SingularStructureError
 from vgtcore.position import DirectProblem
 from vgtcore.reduced import ReducedPair
 
 from placement.search.objective.batched import Objective
+from placement.parallel import one_blas_thread
 from placement.search.scenarios import ScenarioSet, build_scenarios
 
 #: finite-difference step in unit coordinates of the box
@@ -216,7 +216,7 @@ def maximize(study, rods, positions, piece, z0, start, iterations: int) -> dict:
     thread).
     """
     started = time.perf_counter()
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         ws = Workspace(study, rods)
         climb = _Climb(ws, np.asarray(positions, dtype=np.intp), piece, start)
         d = ws.box.dim
@@ -314,7 +314,7 @@ def evaluate_points(study, rods, placements, lengths, start, keep: bool = False)
     from the point before it, as if it had been evaluated on the way."""
     started = time.perf_counter()
     lengths = np.asarray(lengths, dtype=float)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         ws = Workspace(study, rods)
         shape = (len(lengths), len(placements), len(study.loads))
         value, beta = np.full(shape, np.nan), np.full(shape, np.nan)
