@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from placement.campaign.runner import run_campaign
+from repo import ROOT
 
 CSV_FILES = ("placements.csv", "scenarios.csv", "history.csv", "links.csv",
              "configurations.csv", "coordinates.csv", "nodes.csv", "rods.csv", "sizing.csv")
@@ -42,7 +43,6 @@ def same_outputs():
     return _same_outputs
 
 
-ROOT = Path(__file__).resolve().parents[1]
 MAST = ROOT / "studies" / "models" / "mast6.toml"
 
 MAST_STUDY = """

@@ -14,8 +14,8 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from repo import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def lint(folder: Path) -> subprocess.CompletedProcess:

@@ -20,7 +20,7 @@ carries ``N*_j``, not ``f_j``: in a statically determinate truss a stroke strain
 (``k_j h_jᵀ U f = f_j``) and ``N*_j = N_j`` whatever ``f_j`` is. The other rods carry
 ``N*_i = N_i + k_i h_iᵀ U f``. At the optimum of the energy objective (eq 25,
 ``Uᵀ K δ* = H_Sᵀ δ* = 0``) the links end at their original lengths, so there
-``N*_j = −f_j − k_j e⁰_j``. ``tests/test_member_checks.py`` checks these forms, and the
+``N*_j = −f_j − k_j e⁰_j``. ``tests/mechanics/test_member_checks.py`` checks these forms, and the
 corrected state against OpenSees with the strokes as initial strains.
 
 **Reactions.** ``R = K δ − F`` at the supported DOFs (the residual of eq 1 there,

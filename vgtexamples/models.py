@@ -260,7 +260,7 @@ def tilting_mast(a1=(0.90, 1.30), a2=(0.92, 1.30)):
     of links that is best on the 3 × 3 grid, ``leg`` + ``tr`` (β = 0.668 at worst there), is
     worst between the grid's points, near a1 = 1.0, a2 = 1.3 (β ≈ 0.717), while ``leg`` +
     ``tl``, second on the grid (0.681, at the grid corner a1 = 1.3, a2 = 0.92), is no worse
-    anywhere: ``tests/test_refine.py`` shows it with a dense grid.
+    anywhere: ``tests/workspace/test_refine.py`` shows it with a dense grid.
     """
     a = MAST_AREAS
     nodes = {"G1": [-1.0, 0.0], "G2": [1.0, 0.0], "G3": [0.17, 0.0],

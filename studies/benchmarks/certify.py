@@ -7,7 +7,7 @@ per case, u and method).
 Three cases, the worst-case energy objective (eqs 22-27) throughout:
 
 * ``vgt4`` — ``studies/models/vgt4.toml``, u = 4 of its 93 rods of kind "rod", the 12
-  configurations × 3 load sets of ``tests/test_search.py`` (``vgtexamples.models``). The
+  configurations × 3 load sets of ``tests/search/test_search.py`` (``vgtexamples.models``). The
   reference is today's branch-and-bound *before* the bounds of ``docs/bounds.md``: the
   module ``placement/search/methods/bnb.py`` of commit ``BASE`` below, read with ``git
   show`` and run through the same driver in the same process (its pool bound over ranked

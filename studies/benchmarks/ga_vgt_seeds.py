@@ -5,7 +5,7 @@ Run from anywhere: ``python studies/benchmarks/ga_vgt_seeds.py [--seeds 20]``; w
 
 Problem: ``studies/models/vgt4.toml``, u = 4 active links among its 93 rods of kind "rod",
 worst-case energy objective (eqs 22-27) over 12 configurations × 3 load sets (tip_down,
-tip_side, self_weight). The configurations are those of ``tests/test_search.py`` and
+tip_side, self_weight). The configurations are those of ``tests/search/test_search.py`` and
 ``objective_throughput.py``: the direct position problem on ``vgt4_reduced.toml`` (nominal,
 each actuator at its min and max stroke, all at min, two mixed settings), the full model
 placed from each.

@@ -66,7 +66,7 @@ below). Should a working set come back all the same (only ill-conditioning can d
 the item gets the best feasible point met, its ``kkt`` says how good, and it is counted in
 ``BoxQPResult.inexact``.
 
-How often each path runs, counted over the 28 785 items that ``tests/test_bounded.py``
+How often each path runs, counted over the 28 785 items that ``tests/correction/test_bounded.py``
 solves (u = 1…16, 4 258 of them singular, bounds from loose to 2 % of the unbounded force,
 link units spread over 10^±2.5): the vectorized passes finish every item except where a
 test asks for the fallback — 58 items under ``max_passes=1``, and 2 with b outside range(A)
