@@ -4,7 +4,8 @@ A requirement is an absolute bound on the residual of every scenario — "the ti
 0.1 mm in every configuration and load set" — in the unit of the residual measure
 (:mod:`placement.search.objective.measures`: J for the energy and component objectives, m for the
 precision points). A placement meets it when its residual is at most the requirement in
-*every* scenario (whatever the aggregate the search minimized). Over a range of u the answer
+*every* scenario (whatever the aggregate the search minimized) — under ``one-failure``,
+after the loss of any one of its links. Over a range of u the answer
 is the smallest u whose best placement meets it; when none does, one line says by how much
 the closest one misses.
 """
@@ -14,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from placement.errors import PlacementError
-from placement.search.result import SearchResult
+from placement.search.result import AFTER_ANY_FAILURE, SearchResult
 
 
 @dataclass(frozen=True)
@@ -37,11 +38,15 @@ class Required:
 
 
 def worst_value(result: SearchResult) -> float:
-    """The largest residual of ``result`` over its scenarios."""
+    """The largest residual of ``result`` over its scenarios; under ``one-failure``, over
+    its scenarios and the loss of each one of its links (:data:`AFTER_ANY_FAILURE`): a
+    placement robust to one failure meets a requirement when it does after any failure."""
     if result.measure != "residual":
         raise PlacementError(f"a requirement needs the residual measure, and the {result.method} "
                              f"result at u = {result.u} is a {result.measure}")
-    return float(result.per_scenario["residual"].max())
+    column = (AFTER_ANY_FAILURE if AFTER_ANY_FAILURE in result.per_scenario.columns
+              else "residual")
+    return float(result.per_scenario[column].max())
 
 
 def meets(result: SearchResult, value: float) -> bool:

@@ -21,6 +21,9 @@ from placement.search.objective.batched import Objective
 from placement.search.problem import Problem
 
 HISTORY_COLUMNS = ("iteration", "best", "mean", "evaluations")
+#: the ``per_scenario`` column, under one-failure with the residual measure, of the largest
+#: residual over the loss of each one of the links (what a requirement is checked against)
+AFTER_ANY_FAILURE = "residual_after_any_failure"
 
 
 @dataclass(frozen=True)
@@ -30,7 +33,8 @@ class SearchResult:
     ``links``: rod ids of the chosen set, sorted; ``positions``: their candidate positions
     (ascending); ``objective``: the aggregate value (of the ``measure``); ``per_scenario``:
     DataFrame of β indexed by (configuration, load), with a ``residual`` column too when the
-    measure is the residual; ``worst``: the arg-worst (configuration, load) by the measure;
+    measure is the residual (under ``one-failure``: of the worst failure, and
+    :data:`AFTER_ANY_FAILURE` the largest residual over the loss of each link); ``worst``: the arg-worst (configuration, load) by the measure;
     ``evaluations``: placements evaluated on all scenarios; ``scenario_evaluations``:
     placement × scenario pairs; ``seconds``: wall time; ``history``: DataFrame with
     columns iteration, best, mean, evaluations (plus method-specific ones); ``info``:
@@ -80,6 +84,9 @@ def make_result(problem: Problem, method: str, positions, objective: Objective, 
     columns = {"beta": beta.ravel()}
     if problem.measure != "ratio":
         columns[problem.measure] = report.measured[0].ravel()
+    if problem.robust != "none" and problem.measure == "residual":
+        lost = problem.objective().failures(positions[None, :])[0]          # (u, M, L)
+        columns[AFTER_ANY_FAILURE] = problem.objective().measured(lost).max(axis=0).ravel()
     per = pd.DataFrame(columns, index=index)
     worst = sc.labels[int(report.worst[0])]
     seconds = time.perf_counter() - started

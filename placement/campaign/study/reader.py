@@ -138,22 +138,16 @@ def study_from_dict(data: dict, path, models: dict | None = None,
 
 def _check_combination(v, actuators: dict, robust: str, loads, model, refine,
                        candidates) -> None:
-    """Refuse what is not supported together (yet): force/stroke limits with ``robust``,
-    with random load sets or with ``refine``, and the residual measure with ``robust`` or
-    ``refine``."""
+    """Refuse what is not supported together (yet): force/stroke limits with random load
+    sets or with ``refine``, and the residual measure with ``refine``. Limits and the
+    residual measure with ``robust`` are supported (docs/limits.md)."""
     limited = actuators["limits"].resolved.limited(candidates)
-    if limited and robust != "none":
-        v.fail("limits", f"force/stroke limits cannot be combined with robust = {robust!r} "
-               f"yet; drop one of them")
     if limited and any(model.load_case(c).random for s in loads for c in s.cases):
         v.fail("limits", "force/stroke limits cannot be combined with random load sets yet; "
                "drop one of them")
     if limited and refine is not None:
         v.fail("limits", "force/stroke limits cannot be combined with refine yet (refinement "
                "maximizes the unbounded beta); drop one of them")
-    if actuators["measure"] != "ratio" and robust != "none":
-        v.fail("measure", f"measure = {actuators['measure']!r} cannot be combined with "
-               f"robust = {robust!r} yet (use the ratio measure)")
     if actuators["measure"] != "ratio" and refine is not None:
         v.fail("measure", f"measure = {actuators['measure']!r} cannot be combined with "
                f"refine yet (refinement maximizes beta: use the ratio measure)")

@@ -2,8 +2,10 @@
 ``random_errors.csv`` (each random load set's closed form beside its Monte Carlo estimate).
 
 ``failures.csv`` — per result, one row with every link working (``lost`` empty) and one row
-per link lost (it becomes a passive rod): the aggregate objective and its worst scenario.
-Under ``robust = "one-failure"`` the result's objective is the largest of its lost rows.
+per link lost (it becomes a passive rod): the aggregate objective (of the study's measure) and
+its worst scenario; with force or stroke limits the links left keep their bounds (each row a
+bounded correction). Under ``robust = "one-failure"`` the result's objective is the largest
+of its lost rows.
 
 ``random_errors.csv`` — per result and random load set, at the configuration where that set's
 β (links intact) is largest: the closed-form β = E[v]/E[V] (``beta``), a seeded Monte Carlo
@@ -31,7 +33,7 @@ def failure_table(study, scenarios, results) -> tuple[pd.DataFrame, dict]:
     labels = scenarios.labels
     rows, per = [], {}
     for r in results:
-        objective = Problem(scenarios, r.u, study.aggregate).objective()
+        objective = Problem(scenarios, r.u, study.aggregate, measure=study.measure).objective()
         intact, intact_worst, lost, worst = objective.failure_values(r.positions)
         links = [scenarios.candidates[p] for p in r.positions]
         entries = [("", intact, intact_worst)]

@@ -32,8 +32,10 @@ chunk's items whose unbounded forces leave the box are solved as box QPs
 aggregate applies to a *measure* of each scenario (:mod:`placement.search.objective.measures`): β
 itself (``"ratio"``, the default) or the absolute residual (``"residual"``: J, or m for the
 precision points).
-Limits are not combined with random load sets nor with ``one-failure`` (refused, see
-:func:`check_combination`), nor the residual measure with ``one-failure``.
+Under ``one-failure`` with limits each placement with a link lost is a bounded correction of
+its own (:mod:`placement.search.objective.composed`); with the residual measure the worst
+failure is the one that leaves the largest aggregate residual.
+Limits are not combined with random load sets (refused, see :func:`check_combination`).
 
 Work is cut into chunks of placements so that memory stays bounded; results do not depend on
 the chunking (every operation is elementwise per placement). A lazy scenario set
@@ -52,6 +54,7 @@ import numpy as np
 from vgtcore.correction.bounded import NOISE_TOL, PIVOT_TOL
 
 from placement.errors import PlacementError
+from placement.search.objective import composed
 from placement.search.objective.failures import DOWNDATE_TOL, ROBUSTNESS, drop_each, worst_failure
 from placement.search.objective.bounded import BindingItems, binding_items, forces_from_factor
 from placement.search.objective.measures import check_measure, measured
@@ -179,14 +182,17 @@ class Objective:
         step = self.chunk_size(X.shape[1] * (2 if failing else 1))
         order = (self.scenarios.Phi.visit_order(X) if self._PhiT is None and X.shape[1] > 1
                  else np.arange(P))
+        if self._boundsT is not None and failing:
+            return Evaluation(*composed.bounded_failures(self, X, per_scenario))
         if self._boundsT is not None:
             return self._evaluate_bounded(X, order, step, per_scenario)
         for start in range(0, P, step):
             part = order[start:start + step]
             b = self._chunk_beta(X[part], failing)
             if failing:
-                values[part], lost[part], b, worst[part] = worst_failure(b, self.aggregate)
-                v = b
+                values[part], lost[part], b, worst[part] = worst_failure(b, self.aggregate,
+                                                                         self.measured)
+                v = self.measured(b)
             else:
                 v = self.measured(b)
                 flat = v.reshape(v.shape[0], -1)
@@ -205,7 +211,7 @@ class Objective:
         the aggregate over the scenarios; counted as two evaluations."""
         X = self._check(np.asarray(S)[None, :])
         intact = self.evaluate(X, intact=True)
-        beta = self.failures(X)[0].reshape(X.shape[1], -1)
+        beta = self.measured(self.failures(X)[0]).reshape(X.shape[1], -1)
         values = beta.max(axis=1) if self.aggregate == "max" else beta.mean(axis=1)
         return float(intact.values[0]), int(intact.worst[0]), values, beta.argmax(axis=1)
 
@@ -213,7 +219,8 @@ class Objective:
         """β (P, u, M, L) of the placements X (P, u) with each of their links lost in turn
         (link k of row p is ``X[p, k]``); counted as P evaluations."""
         X = self._check(X)
-        out = np.concatenate([self._chunk_beta(X[i:i + 1], True) for i in range(X.shape[0])])
+        out = (composed.lost_betas(self, X) if self._boundsT is not None else
+               np.concatenate([self._chunk_beta(X[i:i + 1], True) for i in range(X.shape[0])]))
         self.evaluations += X.shape[0]
         self.scenario_evaluations += X.shape[0] * self.M * self.L
         return out
@@ -412,15 +419,11 @@ class Objective:
 
 def check_combination(scenarios: ScenarioSet, robust: str, measure: str) -> None:
     """Refuse, with one line, what is not supported together: force/stroke limits with
-    random load sets or with ``one-failure``, and the residual measure with ``one-failure``."""
+    random load sets (:meth:`~placement.search.scenarios.ScenarioSet.check_bounded`). Limits
+    and the residual measure with ``one-failure`` are supported
+    (:mod:`placement.search.objective.composed`, :func:`~placement.search.objective.failures.worst_failure`)."""
     if scenarios.bounds is not None:
         scenarios.check_bounded()
-        if robust != "none":
-            raise PlacementError(f"{scenarios.source}: force/stroke limits cannot be combined "
-                                 f"with robust = {robust!r} yet; drop one of them")
-    if measure != "ratio" and robust != "none":
-        raise PlacementError(f"{scenarios.source}: measure = {measure!r} cannot be combined "
-                             f"with robust = {robust!r} yet (use the ratio measure)")
 
 
 def noise_floor(scenarios: ScenarioSet) -> np.ndarray:

@@ -6,9 +6,12 @@ the loss of any one of its links,
 
     value(S) = max_k  aggregate_s β_s(S \\ {k})           (β_s of eq 27 per scenario)
 
-with the usual aggregate (max or mean) over the scenarios. Adding a link never raises it
-(each S ∪ {j} \\ {k} contains S \\ {k}, and S ∪ {j} \\ {j} = S), so the monotone bounds of
-branch-and-bound stay valid.
+with the usual aggregate (max or mean) over the scenarios — of the objective's measure: with
+the residual measure the aggregate is of the residual left after the failure
+(:func:`worst_failure`). With force or stroke limits there is no downdate: each S \\ {k} is a
+bounded correction of its own (:mod:`placement.search.objective.composed`).
+Adding a link never raises it (each S ∪ {j} \\ {k} contains S \\ {k}, and
+S ∪ {j} \\ {j} = S), so the monotone bounds of branch-and-bound stay valid.
 
 The u values with one link out come from the factorization of the intact placement, not
 from u new ones: with Φ_SS positive definite, ``x = Φ_SS⁻¹ g_S`` (the link forces of eq 25 up
@@ -50,12 +53,14 @@ def drop_each(A: np.ndarray, G: np.ndarray, q: np.ndarray, stable: np.ndarray) -
     return np.moveaxis(out, (-2, -1), (0, 1))
 
 
-def worst_failure(beta: np.ndarray, aggregate: str):
+def worst_failure(beta: np.ndarray, aggregate: str, measure=None):
     """(values (P,), lost (P,), β (P, M, L), worst (P,)) from β with each link lost
     (P, u, M, L): the aggregate over the scenarios per lost link, the worst of them (first on
-    ties), that failure's β per scenario and its arg-worst flat scenario."""
+    ties), that failure's β per scenario and its arg-worst flat scenario. ``measure``: a
+    function of β (…, M, L), increasing in β, whose values are aggregated (the residual
+    measure: the residual left after the failure, in every scenario); None: β itself."""
     P, u = beta.shape[:2]
-    flat = beta.reshape(P, u, -1)
+    flat = (beta if measure is None else measure(beta)).reshape(P, u, -1)
     per_link = flat.max(axis=2) if aggregate == "max" else flat.mean(axis=2)
     lost = np.argmax(per_link, axis=1)
     rows = np.arange(P)
