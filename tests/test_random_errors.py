@@ -9,8 +9,9 @@ import pytest
 from scipy.optimize import minimize
 
 from vgtcore import Statics, correct, model_from_dict, model_to_dict
+from vgtcore.correction.limits import Limits
 from vgtexamples.models import error_load_sets, tower3d, warren, with_errors
-from vgtcore.initial_strain import equivalent_forces
+from vgtcore.initial_strain import equivalent_forces, error_deviations
 from vgtcore.correction.random_errors import expected_correction, monte_carlo, random_statics
 
 from placement.search import Problem, build_scenarios
@@ -155,3 +156,76 @@ def test_random_sets_agree_across_jobs_and_storage():
     X = _placements(a, 3, 20)
     np.testing.assert_allclose(Problem(a, 3).objective()(X), Problem(b, 3).objective()(X),
                                rtol=1e-12)
+
+
+def direct_monte_carlo(model, spec: dict, links, objective, limits, n: int, seed: int):
+    """(β, standard error): n realizations of the random case of ``spec`` drawn here from
+    the model's error deviations (e⁰ = |factor| s ∘ z), each a fixed load case of the
+    realized length errors beside the set's fixed cases, each corrected by
+    ``vgtcore.correct`` with the limits; the ratio of the means and its delta-method error."""
+    data = model_to_dict(model)
+    rng = np.random.default_rng(seed)
+    fixed = {c: f for c, f in spec.items() if not model.load_case(c).random}
+    s = sum(abs(f) * error_deviations(model, model.load_case(c))
+            for c, f in spec.items() if model.load_case(c).random)
+    rods = np.flatnonzero(s > 0)
+    z = rng.standard_normal((n, rods.size))
+    for i in range(n):
+        data["loads"].append({"name": f"r{i}", "length_errors": {
+            model.rod_ids[j]: float(s[j] * z[i, k]) for k, j in enumerate(rods)}})
+    statics = Statics(model_from_dict(data, source="realized"))
+    V, v = np.empty(n), np.empty(n)
+    for i in range(n):
+        res = correct(statics, {**fixed, f"r{i}": 1.0}, links, objective, limits=limits)
+        V[i], v[i] = res.energy_before, res.energy_after
+    beta = v.mean() / V.mean()
+    return beta, np.std(v - beta * V, ddof=1) / np.sqrt(n) / V.mean()
+
+
+@pytest.mark.parametrize("objective,spec,links,force", [
+    ("energy", {"F1": 0.5, "fab": 2.0}, ["B2", "D3"], 3e3), ("points", {"fab": 1.0}, ["T1"], 40.0),
+    ("component", {"fab": 1.0}, ["B2", "D3", "T1"], 2e3)])
+def test_the_bounded_monte_carlo_agrees_with_vgtcore_correct_per_realization(objective, spec,
+                                                                             links, force):
+    """With limits E[v]/E[V] has no closed form: monte_carlo corrects every realization
+    within the limits; an independent sample of realizations built here, each a fixed case
+    corrected by vgtcore.correct with the limits, agrees within three standard errors, and
+    the limits matter (the unbounded closed form is below both)."""
+    model = MODELS["warren"]()
+    limits = Limits.of(model, max_force=force)
+    statics = Statics(model)
+    mc = monte_carlo(statics, spec, links, objective, samples=1500, seed=3, limits=limits)
+    ref, ref_se = direct_monte_carlo(model, spec, links, objective, limits, 600, seed=8)
+    assert mc.bounds == (force,) * len(links) and 0 < mc.standard_error
+    assert abs(mc.beta - ref) <= 3 * np.hypot(mc.standard_error, ref_se)
+    unbounded = expected_correction(statics, spec, links, objective).beta
+    assert ref > unbounded + 3 * ref_se and mc.beta > unbounded + 3 * mc.standard_error
+    assert np.all(np.abs(mc.force_mean) <= force * (1 + 1e-9))
+    loose = monte_carlo(statics, spec, links, objective, samples=1500, seed=3,
+                        limits=Limits.of(model, max_force=1e30))
+    free = monte_carlo(statics, spec, links, objective, samples=1500, seed=3)
+    assert loose.beta == pytest.approx(free.beta, rel=1e-9) and free.bounds is None
+
+
+def test_vgt_correct_with_limits_and_a_random_case_reports_the_estimate(capsys):
+    """Instead of the refusal: vgtcore's seeded bounded Monte Carlo, with its standard
+    error, beside the unbounded closed form."""
+    import json
+    from pathlib import Path
+
+    from vgtcli import main
+    from vgtcore import load_model
+    mast = str(Path(__file__).resolve().parents[1] / "studies" / "models" / "mast12.toml")
+    args = ["correct", mast, "--case", "fabrication", "--links", "r7,r47", "--samples", "200",
+            "--seed", "4", "--max-force", "50"]
+    assert main([*args, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["estimate"] == "monte carlo" and out["monte_carlo"]["bounded"]
+    model = load_model(mast)
+    mc = monte_carlo(Statics(model), {"fabrication": 1.0}, ["r7", "r47"], samples=200, seed=4,
+                     limits=Limits.of(model, max_force=50))
+    assert (out["beta"], out["standard_error"]) == (mc.beta, mc.standard_error)
+    assert out["beta"] > out["beta_unbounded"] and set(out["bounds"].values()) == {50.0}
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "no closed form" in text and f"± {mc.standard_error:.2g}" in text

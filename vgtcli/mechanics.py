@@ -178,16 +178,56 @@ def _random_correct(args, model, statics, links, spec: dict) -> None:
         print(f"{link:<8}{f:16.6e}{e:16.6e}")
 
 
+def _bounded_random_correct(args, model, statics, links, spec: dict, limits) -> None:
+    """A random case with force or stroke limits: each realization's correction is a box QP
+    and E[v]/E[V] has no closed form; the seeded Monte Carlo estimate, with its standard
+    error, beside the unbounded closed form."""
+    res = expected_correction(statics, spec, links, args.objective)
+    if args.samples < 2:
+        raise UsageError(f"--samples: expected an integer >= 2, got {args.samples}")
+    mc = monte_carlo(statics, spec, links, args.objective, samples=args.samples,
+                     seed=args.seed, quantile=args.quantile, limits=limits)
+    k = statics.k[model.rod_indices(links)]
+    force_std = np.asarray(mc.force_std)
+    out = {"case": args.case, "random": True, "objective": res.objective,
+           "links": list(res.links), "estimate": "monte carlo", "beta": mc.beta,
+           "standard_error": mc.standard_error, "beta_unbounded": res.beta,
+           "energy_before": res.energy_before, "errors": res.errors,
+           "bounds": dict(zip(res.links, mc.bounds)),
+           "force_mean": dict(zip(res.links, mc.force_mean)),
+           "force_std": dict(zip(res.links, force_std.tolist())),
+           "stroke_std": dict(zip(res.links, (force_std / k).tolist())),
+           "monte_carlo": {"samples": mc.samples, "seed": args.seed, "beta": mc.beta,
+                           "standard_error": mc.standard_error, "quantile": mc.quantile,
+                           "residual_quantile": mc.residual_quantile,
+                           "beta_quantile": mc.beta_quantile, "bounded": True}}
+    if args.json:
+        emit_json(out)
+        return
+    units = model.units
+    print(f"random load case {args.case} ({res.errors} independent errors), objective "
+          f"{res.objective}, with limits: E[v]/E[V] has no closed form (each realization's "
+          f"correction is a box QP)")
+    print(f"  Monte Carlo estimate, {mc.samples} realizations (seed {args.seed}), each "
+          f"corrected within the limits: beta {mc.beta:.6g} ± {mc.standard_error:.2g} "
+          f"(standard error); {100 * mc.quantile:g} % quantile of the residual "
+          f"{mc.residual_quantile:.6g}, of v/V {mc.beta_quantile:.6g}")
+    print(f"  without limits (closed form): beta {res.beta:.6g}")
+    force, bound = f"mean force ({units.force})", f"bound ({units.force})"
+    print(f"{'link':<8}{force:>18}{'force std':>16}{bound:>16}")
+    for link, f, sd, b in zip(res.links, mc.force_mean, force_std, mc.bounds):
+        print(f"{link:<8}{f:18.6e}{sd:16.6e}{b:16.6e}")
+
+
 def run_correct(args) -> None:
     model = load_model(args.model)
     links = _links(model, link_list(args.links))
     statics = Statics(model)
     cases = parse_combination(model, args.case)
     if any(model.load_case(c).random for c in cases):
-        if Limits.of(model, args.max_force, args.max_stroke).limited(model.rod_indices(links)):
-            raise UsageError(f"{args.case}: force/stroke limits cannot be combined with a "
-                             f"random load case yet (drop --max-force/--max-stroke or the "
-                             f"model's limits)")
+        limits = Limits.of(model, args.max_force, args.max_stroke)
+        if limits.limited(model.rod_indices(links)):
+            return _bounded_random_correct(args, model, statics, links, cases, limits)
         return _random_correct(args, model, statics, links, cases)
     res = correct(statics, args.case, links, args.objective, max_force=args.max_force,
                   max_stroke=args.max_stroke)

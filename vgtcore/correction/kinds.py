@@ -102,9 +102,12 @@ class ObjectiveKind(ABC):
         return self.residual(statics, delta), self.residual(statics, corrected)
 
     @abstractmethod
-    def correct_fields(self, statics, D: np.ndarray, S: np.ndarray, U: np.ndarray):
+    def correct_fields(self, statics, D: np.ndarray, S: np.ndarray, U: np.ndarray,
+                       bound=None):
         """(V (n,), v (n,), f (u, n)): n displacement fields D (N, n) corrected by the links
-        S, every field at once (minimum-norm least squares)."""
+        S, every field at once (minimum-norm least squares; with a ``bound`` (u,) on the
+        link forces, the minimum-norm optimum within it of each field, a batch of box QPs
+        on the same A as :meth:`forces`)."""
 
     # -- the fast form (Φ, g, 2V) ----------------------------------------------------------
 
@@ -175,9 +178,9 @@ class EnergyKind(ObjectiveKind):
         f, active = _solve(A, b, bound)
         return f, active, {}
 
-    def correct_fields(self, statics, D, S, U):
+    def correct_fields(self, statics, D, S, U, bound=None):
         K = statics.K
-        f = least_squares_forces(U.T @ (K @ U), -U.T @ (K @ D))          # eqs 25-26
+        f = _field_forces(U.T @ (K @ U), -U.T @ (K @ D), bound)          # eqs 25-26
         Dc = D + U @ f                                                    # eq 21
         return _half_norms(K, D), _half_norms(K, Dc), f
 
@@ -238,11 +241,14 @@ class PointsKind(ObjectiveKind):
                                    -W.T @ (weights * delta[dofs]), bound)
         return f, active, {}
 
-    def correct_fields(self, statics, D, S, U):
+    def correct_fields(self, statics, D, S, U, bound=None):
         dofs, xi = statics.model.precision_dofs()
         root = np.sqrt(xi)[:, None]
         W = silence_columns(U[dofs], statics.k[S])
-        f = least_squares_forces(root * W, -root * D[dofs])              # eqs 28-30
+        if bound is None:
+            f = least_squares_forces(root * W, -root * D[dofs])          # eqs 28-30
+        else:                                                             # the normal equations
+            f = _field_forces(W.T @ (xi[:, None] * W), -W.T @ (xi[:, None] * D[dofs]), bound)
         Dc = D + U @ f
         return (0.5 * np.sum(xi[:, None] * D[dofs] ** 2, axis=0),
                 0.5 * np.sum(xi[:, None] * Dc[dofs] ** 2, axis=0), f)
@@ -361,7 +367,7 @@ class ComponentKind(ObjectiveKind):
             after += part.energy_after
         return before, after
 
-    def correct_fields(self, statics, D, S, U):
+    def correct_fields(self, statics, D, S, U, bound=None):
         """Component by component; U is not needed."""
         model = statics.model
         n = D.shape[1]
@@ -373,7 +379,8 @@ class ComponentKind(ObjectiveKind):
             v_e = V_e
             if mine.size:
                 U_e = comp.pinv_apply(local_rod_vectors(comp, model, S[mine]))   # eq 20
-                f_e = least_squares_forces(U_e.T @ comp.k @ U_e, -U_e.T @ (comp.k @ d))  # 25-26
+                f_e = _field_forces(U_e.T @ comp.k @ U_e, -U_e.T @ (comp.k @ d),
+                                    None if bound is None else bound[mine])      # 25-26
                 dc = d + U_e @ f_e
                 v_e = 0.5 * np.einsum("in,in->n", dc, comp.k @ dc)
                 f[mine] = f_e
@@ -480,6 +487,15 @@ def _solve(A, b, bound):
     if bound is None:
         return least_squares_forces(A, b), None
     return bounded_forces(A, b, bound)
+
+
+def _field_forces(A: np.ndarray, B: np.ndarray, bound) -> np.ndarray:
+    """f (u, n) solving ``A f = B`` column by column (eq 25, minimum norm), or with a
+    ``bound`` (u,) the minimum-norm minimizer of ``½ fᵀ A f − Bᵀ f`` within it, every column
+    a box QP of one batch."""
+    if bound is None:
+        return least_squares_forces(A, B)
+    return box_qp(A, -B.T, bound).forces.T
 
 
 def _half_norms(K, D: np.ndarray) -> np.ndarray:

@@ -14,7 +14,13 @@ sampling. :func:`expected_correction` evaluates it with the direct formulas of e
 column by column; the placement search reaches the same number through the fast form
 (``placement.search``). :func:`monte_carlo` estimates the same ratio from sampled
 realizations (each corrected by the same direct formulas), with its standard error and a
-quantile of the residual. :func:`principal_columns` compresses a random case's error
+quantile of the residual.
+
+With force or stroke limits (:mod:`vgtcore.correction.limits`) each realization's correction
+is a box QP (:mod:`vgtcore.correction.bounded`): ``v(z)`` is no longer quadratic in z, and
+``E[v]`` has no closed form. :func:`monte_carlo` with ``limits`` then corrects every sampled
+realization with the bounded forces, and its ratio of the sample means, with its standard
+error, is the estimate; :func:`expected_correction` stays the unbounded closed form. :func:`principal_columns` compresses a random case's error
 columns to as many as the measure can see, exactly.
 """
 
@@ -30,14 +36,17 @@ from ..errors import ModelError
 from .influence import Influence
 from ..initial_strain import equivalent_forces
 from .kinds import ObjectiveKind, objective_kind
+from .limits import Limits
 from .load_columns import load_columns
 
 #: realizations corrected at once by :func:`monte_carlo` (bounds its memory)
 SAMPLE_BLOCK = 1024
 
 
-def principal_columns(g: np.ndarray, gram: np.ndarray, width: int) -> tuple[np.ndarray, float]:
-    """The ``width`` principal columns of r error columns: (g' (width, c), E[2V]).
+def principal_columns(g: np.ndarray, gram: np.ndarray, width: int, rotation: bool = False):
+    """The ``width`` principal columns of r error columns: (g' (width, c), E[2V]), and with
+    ``rotation`` the (r, width) matrix R of the change, ``g' = Rᵀ g`` (the identity's first
+    columns when the columns are kept as they are).
 
     ``g`` (r, c): the objective's g of each error column (eqs 26, 28-30); ``gram`` (r, r):
     the measure's Gram matrix of the columns (2V_ij, its diagonal 2V_j). With
@@ -51,15 +60,30 @@ def principal_columns(g: np.ndarray, gram: np.ndarray, width: int) -> tuple[np.n
     r, c = g.shape
     out = np.zeros((width, c))
     if r == 0:
-        return out, 0.0
+        return (out, 0.0, np.zeros((0, width))) if rotation else (out, 0.0)
     total = float(np.trace(gram))
     if r <= width:
         out[:r] = g
-        return out, total
+        return (out, total, np.eye(r, width)) if rotation else (out, total)
     lam, V = la.eigh(0.5 * (gram + gram.T))
     keep = np.argsort(lam)[::-1][:width]
-    out[:] = V[:, keep].T @ g
-    return out, total
+    R = V[:, keep]
+    out[:] = R.T @ g
+    return (out, total, R) if rotation else (out, total)
+
+
+def principal_gram(gram: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """The Gram matrix (1 + w, 1 + w) of a mean column and its w principal error columns,
+    from the Gram matrix ``gram`` (1 + r, 1 + r) of the mean and the r error columns and the
+    change R (r, w) of :func:`principal_columns`: ``Tᵀ gram T``, ``T = diag(1, R)``. With
+    it the measure of a realization ``x = (1, z)``, z ~ N(0, I_w) in the principal basis,
+    is ``2V = xᵀ Γ x`` (:mod:`placement.search.realizations`)."""
+    r, w = R.shape
+    T = np.zeros((1 + r, 1 + w))
+    T[0, 0] = 1.0
+    T[1:, 1:] = R
+    out = T.T @ gram @ T
+    return 0.5 * (out + out.T)
 
 
 @dataclass(frozen=True)
@@ -91,7 +115,9 @@ class MonteCarloEstimate:
     ``beta`` = mean(v) / mean(V) over ``samples`` realizations, ``standard_error`` its delta
     method standard error; ``quantile`` (a level in (0, 1)): ``residual_quantile`` is that
     quantile of the residual v (J for energy), ``beta_quantile`` that of the realizations'
-    own ratios v / V.
+    own ratios v / V. ``bounds``: the links' force bounds (N) when the correction was
+    bounded (None: unbounded); ``force_mean`` / ``force_std``: the sample mean and standard
+    deviation of each link's force over the realizations.
     """
 
     samples: int
@@ -100,6 +126,9 @@ class MonteCarloEstimate:
     quantile: float
     residual_quantile: float
     beta_quantile: float
+    bounds: tuple | None = None
+    force_mean: tuple = ()
+    force_std: tuple = ()
 
 
 def expected_correction(statics, cases: dict, links,
@@ -121,12 +150,16 @@ def expected_correction(statics, cases: dict, links,
 
 
 def monte_carlo(statics, cases: dict, links, objective: str | ObjectiveKind = "energy",
-                samples: int = 2000, seed=0, quantile: float = 0.95) -> MonteCarloEstimate:
+                samples: int = 2000, seed=0, quantile: float = 0.95,
+                limits: Limits | None = None) -> MonteCarloEstimate:
     """The expected correction estimated from ``samples`` seeded realizations of the errors.
 
     Each realization draws the free elongations ``e⁰ = s ∘ z`` of the random cases (z standard
     normal, ``default_rng(seed)``), loads the truss with ``F_mean + H k e⁰`` (eq 1), solves it
-    and corrects it optimally by the direct formulas (eqs 19-30).
+    and corrects it optimally by the direct formulas (eqs 19-30) — with ``limits``
+    (:class:`~vgtcore.correction.limits.Limits`) that limit a link, optimally within the
+    links' force bounds (a box QP per realization, the bounded correction of
+    :func:`vgtcore.correction.direct.correct`).
     """
     model = statics.model
     if not isinstance(samples, (int, np.integer)) or samples < 2:
@@ -135,22 +168,26 @@ def monte_carlo(statics, cases: dict, links, objective: str | ObjectiveKind = "e
         raise ModelError(f"{model.source}: quantile must lie strictly between 0 and 1, got {quantile!r}")
     kind = objective_kind(objective)
     S = _links(model, links)
+    bound = limits.bounds(model, S) if limits is not None and limits.limited(S) else None
     cols = load_columns(model, cases)
     spread = cols.error_elongations(model.n_rods)                     # (b, r)
     rng = np.random.default_rng(seed)
-    V, v = np.empty(samples), np.empty(samples)
+    V, v, f = np.empty(samples), np.empty(samples), np.empty((S.size, samples))
     for start in range(0, samples, SAMPLE_BLOCK):
         n = min(SAMPLE_BLOCK, samples - start)
         e0 = spread @ rng.standard_normal((cols.n_errors, n))          # (b, n)
         F = cols.mean[:, None] + equivalent_forces(model, e0)
-        V[start:start + n], v[start:start + n], _ = correct_fields(statics, statics.solve(F), S,
-                                                               kind)
+        part = slice(start, start + n)
+        V[part], v[part], f[:, part] = correct_fields(statics, statics.solve(F), S, kind, bound)
     mean_V = V.mean()
     ratio = v.mean() / mean_V if mean_V > 0 else 0.0
     error = float(np.std(v - ratio * V, ddof=1) / np.sqrt(samples) / mean_V) if mean_V > 0 else 0.0
     per = np.divide(v, V, out=np.zeros(samples), where=V > 0)
     return MonteCarloEstimate(int(samples), float(ratio), error, float(quantile),
-                              float(np.quantile(v, quantile)), float(np.quantile(per, quantile)))
+                              float(np.quantile(v, quantile)), float(np.quantile(per, quantile)),
+                              None if bound is None else tuple(bound.tolist()),
+                              tuple(f.mean(axis=1).tolist()),
+                              tuple(f.std(axis=1, ddof=1).tolist()))
 
 
 def random_statics(statics, cases: dict):
@@ -191,12 +228,14 @@ def _links(model, links) -> np.ndarray:
     return model.rod_indices(links)
 
 
-def correct_fields(statics, D: np.ndarray, S: np.ndarray, objective: str | ObjectiveKind):
+def correct_fields(statics, D: np.ndarray, S: np.ndarray, objective: str | ObjectiveKind,
+                   bound=None):
     """(V (n,), v (n,), f (u, n)) of n displacement fields D (N, n) corrected by the links of
     model rod indices S: the direct formulas of eqs 19-30 (as :func:`vgtcore.correction.direct.correct`
     has them), every field at once (U, A and the least-squares problem shared), by the
     objective kind (or its name) ``objective``
-    (:meth:`~vgtcore.correction.kinds.ObjectiveKind.correct_fields`)."""
+    (:meth:`~vgtcore.correction.kinds.ObjectiveKind.correct_fields`); ``bound`` (u,): the
+    link force bounds (the bounded correction of each field), None: unbounded."""
     kind = objective_kind(objective)
     kind.check_model(statics.model)
-    return kind.correct_fields(statics, D, S, influence_matrix(statics, S))     # eq 20
+    return kind.correct_fields(statics, D, S, influence_matrix(statics, S), bound)  # eq 20
