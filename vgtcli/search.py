@@ -9,7 +9,9 @@ and the chosen method minimizes the worst (or mean) β of eq 27 over them — or
 residual (``--measure residual``), with the link forces bounded by the model's limits or
 ``--max-force`` / ``--max-stroke``. ``--require VALUE`` asks how many links are needed: u =
 1, 2, … up to ``-u`` until the best placement keeps the residual within VALUE in every
-scenario. For plots, tables and resumable runs, use a study (``vgt place``).
+scenario. With limits a random load case has no closed-form β: every value is a seeded
+Monte Carlo estimate (``--samples`` realizations of each random set, ``--mc-seed``), reported
+with its standard error. For plots, tables and resumable runs, use a study (``vgt place``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from placement.parallel import BACKENDS, check_jobs
 from placement.search import AGGREGATES, METHODS, Problem, build_scenarios, method_options, search
 from placement.search.objective.failures import ROBUSTNESS
 from placement.search.objective.measures import MEASURES, unit
+from placement.search.realizations import SAMPLES, MonteCarlo
 from placement.search.requirement import meets, smallest_u
 from placement.search.resources import RESOURCE_KEYS, Resources
 
@@ -50,6 +53,11 @@ def register(sub) -> None:
                    help="the residual every scenario must stay within (with --measure "
                         "residual): the fewest links that do it, trying u = 1.. -u")
     add_limit_arguments(p)
+    p.add_argument("--samples", type=int, default=SAMPLES,
+                   help="with limits and a random load case: the Monte Carlo realizations "
+                        "of each random set's estimate")
+    p.add_argument("--mc-seed", type=int, default=0,
+                   help="with limits and a random load case: the seed of those realizations")
     p.add_argument("--method", choices=METHODS, default="ga")
     p.add_argument("--robust", choices=ROBUSTNESS, default="none",
                    help="one-failure: a placement is worth the worst over the loss of any one "
@@ -178,11 +186,14 @@ def run_search(args) -> None:
     model = load_model(args.model)
     configurations = _configurations(model, args.configurations)
     limits = Limits.of(model, args.max_force, args.max_stroke)
+    if args.samples < 2 or args.mc_seed < 0:
+        raise UsageError(f"--samples: expected an integer >= 2 and --mc-seed a non-negative "
+                         f"integer, got {args.samples} and {args.mc_seed}")
     scenarios = build_scenarios(model, configurations=configurations,
                                 loads=_loads(model, args.case), objective=args.objective,
                                 candidates=_rods(model, args.candidates, "--candidates"),
                                 exclude=_rods(model, args.exclude, "--exclude"), n_jobs=1,
-                                limits=limits)
+                                limits=limits, monte_carlo=MonteCarlo(args.samples, args.mc_seed))
     results = []
     for u in (range(1, args.u + 1) if args.require is not None else (args.u,)):
         problem = Problem(scenarios, u, args.aggregate, robust=args.robust,
@@ -214,6 +225,9 @@ def run_search(args) -> None:
         out.update(measure=args.measure, unit=units)
     if scenarios.bounds is not None:
         out["bounds"] = dict(zip(r.links, scenarios.bounds[0, r.positions].tolist()))
+    if r.standard_error is not None:
+        out.update(standard_error=r.standard_error, estimate={
+            "method": "monte carlo", **scenarios.realizations.monte_carlo.record()})
     if required is not None:
         out.update(required=required.record(), requirement={
             "value": args.require, "unit": units, "message": required.message})
@@ -237,7 +251,10 @@ def _print_result(args, name: str, scenarios, configured: bool, r, out: dict, un
           f"{', ' + args.robust if args.robust != 'none' else ''}"
           f"{', link forces bounded' if scenarios.bounds is not None else ''})")
     print(f"  links      {', '.join(r.links)}")
-    print(f"  objective  {r.objective:.6g} "
+    estimate = ("" if r.standard_error is None else
+                f" ± {r.standard_error:.2g} (standard error of a Monte Carlo estimate: "
+                f"{args.samples} realizations, seed {args.mc_seed})")
+    print(f"  objective  {r.objective:.6g}{estimate} "
           f"(worst: {' / '.join(r.worst) if configured else r.worst[1]})")
     if r.lower_bound is not None:
         print(f"  bound      {r.lower_bound:.6g} (gap {r.gap:.3g}"

@@ -353,7 +353,10 @@ def root_bound(problem: Problem) -> float:
     measure) it is the plain pool bound of the root: the intact aggregate objective with
     every candidate active, q pooled over a random set's columns (a lost link never lowers
     β, so it bounds the robust value too; with limits, f = 0 stays feasible for the links a
-    placement does not use, so every candidate active is not worse than any placement).
+    placement does not use, so every candidate active is not worse than any placement; with
+    limits and random load sets it is the Monte Carlo estimate of every candidate active on
+    the objective's fixed sample, monotone realization by realization: a bound of the
+    estimate, ``docs/bounds.md``).
     Cached per scenario set, u, aggregate and robustness.
     """
     sc = problem.scenarios
@@ -524,19 +527,28 @@ class BoundedPoolBound(PoolBound):
     bound first, and the nodes it leaves below ``cutoff`` the bounded objective of C ∪ R
     (one batched call per pool size: a box QP of ``|C ∪ R|`` links per scenario where a limit
     binds); the larger of the two is the bound.
+
+    With random load sets (``ScenarioSet.sampled``) the objective is a Monte Carlo estimate
+    on a fixed sample, and the Schur form's closed-form expectation of the unbounded pool is
+    not below it (the sample's own unbounded value is, the closed form only up to sampling
+    error): that first pass is switched off, and every node gets the bounded estimate of
+    C ∪ R, which is monotone realization by realization (``docs/bounds.md``).
     """
 
     def __init__(self, problem: Problem, order: np.ndarray, chunk_bytes: int = 16 * 2**20):
         super().__init__(problem, order, chunk_bytes)
         self.order = np.asarray(order, dtype=np.intp)
         self.pools = problem.objective()                  # its own counters: not the search's
+        self.closed_form = not problem.scenarios.sampled  # the Schur pass bounds the objective
 
     def root(self) -> float:
-        return max(super().root(), self.pools.value(self.order))
+        value = self.pools.value(self.order)
+        return max(super().root(), value) if self.closed_form else value
 
     def __call__(self, nodes: np.ndarray, cutoff: float = np.inf) -> np.ndarray:
         nodes = np.asarray(nodes, dtype=np.intp)
-        out = super().__call__(nodes)
+        out = (super().__call__(nodes) if self.closed_form
+               else np.full(nodes.shape[0], -np.inf))
         if nodes.shape[1] == 0:
             return np.maximum(out, self.root())
         open_ = np.flatnonzero(out < cutoff)

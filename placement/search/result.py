@@ -17,7 +17,8 @@ import numpy as np
 import pandas as pd
 
 from placement.search.lower_bounds import relative_gap, root_bound
-from placement.search.objective.batched import Objective
+from placement.search.objective.batched import KERNEL, Objective
+from placement.search.objective.sampled import failure_errors, standard_errors
 from placement.search.problem import Problem
 
 HISTORY_COLUMNS = ("iteration", "best", "mean", "evaluations")
@@ -40,7 +41,11 @@ class SearchResult:
     columns iteration, best, mean, evaluations (plus method-specific ones); ``info``:
     method-specific facts (nodes explored for bnb, stop reason for ga, ...);
     ``lower_bound``: a value no placement of the problem goes below (up to round-off);
-    ``gap``: ``(objective − lower_bound) / objective``, 0 for a proven optimum.
+    ``gap``: ``(objective − lower_bound) / objective``, 0 for a proven optimum;
+    ``standard_error``: with force or stroke limits and random load sets the objective is a
+    Monte Carlo estimate (:mod:`placement.search.objective.sampled`, the sample
+    ``scenarios.monte_carlo``) and this its standard error, with ``per_scenario`` columns
+    ``beta_standard_error`` (and ``<measure>_standard_error``); None: the value is exact.
     """
 
     method: str
@@ -59,6 +64,7 @@ class SearchResult:
     lower_bound: float = 0.0
     gap: float = 1.0
     measure: str = "ratio"
+    standard_error: float | None = None
 
     def per_scenario_dict(self) -> dict[tuple[str, str], float]:
         """``{(configuration, load): value}`` of the measure (β for the ratio)."""
@@ -87,6 +93,15 @@ def make_result(problem: Problem, method: str, positions, objective: Objective, 
     if problem.robust != "none" and problem.measure == "residual":
         lost = problem.objective().failures(positions[None, :])[0]          # (u, M, L)
         columns[AFTER_ANY_FAILURE] = problem.objective().measured(lost).max(axis=0).ravel()
+    error = None
+    if sc.sampled:                                  # a Monte Carlo estimate: its standard error
+        X = positions[None, :]
+        se = (standard_errors(problem.objective(), X, KERNEL) if report.lost is None
+              else failure_errors(problem.objective(), X, report.lost, KERNEL))
+        columns["beta_standard_error"] = se[0][0].ravel()
+        if problem.measure != "ratio":
+            columns[f"{problem.measure}_standard_error"] = se[1][0].ravel()
+        error = float(se[2][0])
     per = pd.DataFrame(columns, index=index)
     worst = sc.labels[int(report.worst[0])]
     seconds = time.perf_counter() - started
@@ -99,7 +114,8 @@ def make_result(problem: Problem, method: str, positions, objective: Objective, 
                         scenario_evaluations=objective.scenario_evaluations,
                         seconds=seconds, history=history_frame(history),
                         info=dict(info or {}), message=message, lower_bound=bound,
-                        gap=relative_gap(value, bound), measure=problem.measure)
+                        gap=relative_gap(value, bound), measure=problem.measure,
+                        standard_error=error)
 
 
 def history_frame(rows) -> pd.DataFrame:

@@ -21,7 +21,10 @@ its error columns, compressed exactly to at most as many as the objective's meas
 (:func:`column_layout`, :func:`vgtcore.correction.random_errors.principal_columns`); its β is the pooled
 ratio ``1 − Σ_j q_j / 2V`` over the block, with 2V the expected measure E[2V]
 (:meth:`ScenarioSet.pool`), which is ``E[v] / E[V]`` with each realization corrected
-optimally.
+optimally. With force or stroke limits that expectation has no closed form: the set keeps
+the Gram matrices of each random set's columns (``column_gram``) and the sample
+(``monte_carlo``), of which :mod:`placement.search.realizations` makes the realizations the
+objective estimates β on (:attr:`ScenarioSet.sampled`).
 
 Storage: Φ is M·c² doubles. When that would take more than half of the free memory,
 ``storage="auto"`` (the default) builds a lazy set instead (:class:`placement.search.lazy.LazyPhi`:
@@ -40,6 +43,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Mapping
 
 import numpy as np
@@ -54,12 +58,13 @@ from vgtcore.correction.kinds import ObjectiveKind, objective_kind
 from vgtcore.correction.load_columns import load_columns
 from vgtcore.correction.limits import Limits
 from vgtcore.model import Model
-from vgtcore.correction.random_errors import principal_columns
+from vgtcore.correction.random_errors import principal_columns, principal_gram
 from vgtcore.statics import Statics
 
 from placement.errors import PlacementError
 
 from placement.search.lazy import LazyPhi, available_memory, diagonal_blocks
+from placement.search.realizations import MonteCarlo, Realizations
 from placement.parallel import effective_jobs, parallel_map
 
 #: chunks of configurations per worker in :func:`build_scenarios` (more than one, so that
@@ -88,7 +93,11 @@ class ScenarioSet:
     so that C = L + Σ error_columns (module docstring).
     ``bounds`` (M, c): the bound b_{m,j} (N) of each candidate's force in each configuration
     (inf: no limit), None when no candidate has a limit (the unbounded correction).
-    Limits together with random load sets are refused (:meth:`check_bounded`).
+    With limits and random load sets (:attr:`sampled`) the objective estimates each random
+    set's β by Monte Carlo (:mod:`placement.search.realizations`): ``column_gram`` holds, per
+    load set, None (fixed) or the Gram matrix Γ (M, 1 + w, 1 + w) of its mean and error
+    columns in the objective's measure, and ``monte_carlo`` the sample
+    (:class:`~placement.search.realizations.MonteCarlo`; None: its defaults).
     """
 
     objective: str
@@ -103,6 +112,8 @@ class ScenarioSet:
     source: str = "<model>"
     error_columns: tuple[int, ...] | None = None
     bounds: np.ndarray | None = None
+    column_gram: tuple | None = None
+    monte_carlo: MonteCarlo | None = None
 
     @property
     def random(self) -> bool:
@@ -128,11 +139,39 @@ class ScenarioSet:
             return q
         return np.add.reduceat(q, self.column_starts, axis=axis)
 
+    @property
+    def sampled(self) -> bool:
+        """Whether the objective estimates β by Monte Carlo: force or stroke limits with a
+        random load set (each realization's bounded correction is a box QP, and their
+        expectation has no closed form; :mod:`placement.search.realizations`)."""
+        return self.bounds is not None and self.random
+
     def check_bounded(self) -> None:
-        """Refuse force/stroke limits together with random load sets (not supported yet)."""
-        if self.bounds is not None and self.random:
-            raise PlacementError(f"{self.source}: force/stroke limits cannot be combined with "
-                                 f"random load sets (kind = \"random\") yet; drop one of them")
+        """Refuse a set with limits and random load sets that lacks what its realizations
+        are made of (``column_gram``: built without limits, the bounds added later)."""
+        if self.sampled and self.column_gram is None:
+            raise PlacementError(f"{self.source}: force/stroke limits with random load sets "
+                                 f"need the Gram matrices of the sets' columns: build the "
+                                 f"scenario set with the limits (build_scenarios(limits=...))")
+
+    @cached_property
+    def realizations(self) -> Realizations:
+        """The realized load columns of the random sets (:attr:`sampled` sets only), the
+        same for every placement and process."""
+        self.check_bounded()
+        if not self.sampled:
+            raise PlacementError(f"{self.source}: only a scenario set with limits and random "
+                                 f"load sets is sampled")
+        return Realizations(self.error_columns, self.column_gram, self.twoV,
+                            self.monte_carlo or MonteCarlo())
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("realizations", None)                 # made again, the same, where needed
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
 
     @property
     def n_configurations(self) -> int:
@@ -175,28 +214,52 @@ class ScenarioSet:
         ``|f| ≤ bounds[m, S]`` (:func:`vgtcore.correction.bounded.box_qp`)."""
         S = np.asarray(S, dtype=np.intp)
         if self.bounds is not None:
-            self.check_bounded()
+            if self.random:
+                raise PlacementError(f"{self.source}: with limits the forces of a random set's "
+                                     f"error columns mean nothing (the bounded forces are not "
+                                     f"linear in the errors): use forces(m, S) and "
+                                     f"force_deviations(m, S)")
             return box_qp(self.block(m, S), self.g[m][:, S], self.bounds[m, S]).forces
         form = QuadraticForm(self.block(m, S), self.g[m][:, S], np.zeros(self.n_columns))
         return form.forces(np.arange(S.size))
 
     def forces(self, m: int, S) -> np.ndarray:
         """Link forces ``f = −Φ_SS⁺ g_S`` (L, u) of placement S in configuration m (eq 25):
-        of each load set's mean load."""
+        of each load set's mean load (with limits the bounded optimum of that load)."""
+        if self.sampled:
+            S = np.asarray(S, dtype=np.intp)
+            return box_qp(self.block(m, S), self.g[m][self.column_starts][:, S],
+                          self.bounds[m, S]).forces
         return self.column_forces(m, S)[self.column_starts]
 
     def force_deviations(self, m: int, S) -> np.ndarray:
         """Standard deviations (L, u) of the link forces over each load set's random errors
         (the forces are linear in the errors: the root of their squares summed over the
-        error columns); zero for fixed load sets."""
+        error columns); zero for fixed load sets. With limits (:attr:`sampled`) the bounded
+        forces are not linear in the errors: the sample standard deviation of the bounded
+        forces over the objective's realizations (a Monte Carlo estimate)."""
+        if self.sampled:
+            return self._sampled_deviations(m, np.asarray(S, dtype=np.intp))
         f2 = self.column_forces(m, S) ** 2
         f2[self.column_starts] = 0.0
         return np.sqrt(self.pool(f2, axis=0))
+
+    def _sampled_deviations(self, m: int, S: np.ndarray) -> np.ndarray:
+        real = self.realizations
+        G = real.realize(self.g[m][:, S].T, self.column_starts)              # (u, C')
+        f = box_qp(self.block(m, S), G.T, self.bounds[m, S]).forces         # (C', u)
+        out = np.zeros((self.n_loads, S.size))
+        for l, w in enumerate(real.widths):
+            if w:
+                t = real.starts[l]
+                out[l] = np.std(f[t:t + real.samples], axis=0, ddof=1)
+        return out
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the arrays of the scenario set (a lazy Φ: its full cache)."""
         extra = 0 if self.bounds is None else self.bounds.nbytes
+        extra += sum(x.nbytes for x in self.column_gram or () if x is not None)
         return int(self.Phi.nbytes + self.g.nbytes + self.twoV.nbytes + self.rod_indices.nbytes
                    + extra)
 
@@ -230,6 +293,10 @@ class ScenarioSet:
         limits = ("" if self.bounds is None else
                   f", link forces bounded ({int(np.isfinite(self.bounds).any(axis=0).sum())} "
                   f"candidates with a limit)")
+        if self.sampled:
+            mc = self.monte_carlo or MonteCarlo()
+            limits += (f", random sets estimated by Monte Carlo ({mc.samples} realizations, "
+                       f"seed {mc.seed})")
         return (f"{self.objective} objective: {self.n_configurations} configuration(s) × "
                 f"{self.n_loads} load set(s), {self.n_candidates} candidate rods, {storage}"
                 f"{limits}")
@@ -381,11 +448,14 @@ def column_layout(model: Model, loads: dict, objective: str | ObjectiveKind) -> 
 
 
 def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: dict,
-                        kind: ObjectiveKind, lazy: bool, layout: tuple[int, ...]):
+                        kind: ObjectiveKind, lazy: bool, layout: tuple[int, ...],
+                        grams: bool = False):
     """(Phi, g (C, c), twoV (L,)) of one configuration — Φ_jj (c,) instead of Φ when ``lazy``,
     computed block by block as :class:`~placement.search.lazy.LazyPhi` does (a joblib task:
     reads its arguments only). Load set l is its mean column then its error columns,
-    compressed to ``layout[l]`` (:func:`column_layout`)."""
+    compressed to ``layout[l]`` (:func:`column_layout`). ``grams``: a fourth item, per load
+    set None (fixed) or the Gram matrix (1 + w, 1 + w) of its mean and kept error columns
+    in the measure (:func:`vgtcore.correction.random_errors.principal_gram`)."""
     try:
         statics = Statics(model)
         parts = [_columns(model, l, spec) for l, spec in loads.items()]
@@ -402,11 +472,15 @@ def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: 
             form = influence.form(kind)
             Phi, g, twoV = form.Phi, form.g, form.twoV
         if not pooled:
-            return Phi, g, twoV
-        blocks, sets, first, firsts = [], np.empty(len(parts)), 0, []
+            return (Phi, g, twoV, [None] * len(parts)) if grams else (Phi, g, twoV)
+        blocks, sets, first, firsts, gram = [], np.empty(len(parts)), 0, [], []
         for l, ((_, errors), width) in enumerate(zip(parts, layout)):
             J = np.arange(first + 1, first + 1 + errors.shape[1])
-            kept, total = principal_columns(g[J], influence.load_gram(kind, J), width)
+            kept, total, R = principal_columns(g[J], influence.load_gram(kind, J), width,
+                                               rotation=True)
+            if grams:
+                gram.append(principal_gram(influence.load_gram(kind, np.r_[first, J]), R)
+                            if J.size else None)
             blocks += [g[first:first + 1], kept]
             sets[l] = twoV[first] + total
             firsts.append((first, J.size))
@@ -414,21 +488,38 @@ def _configuration_form(name: str, model: Model, candidates: np.ndarray, loads: 
         _check_pooled(model, kind, tuple(loads), influence, twoV, sets, firsts)
     except VGTError as exc:
         raise type(exc)(f"configuration {name!r}: {exc}") from None
+    if grams:
+        return Phi, np.concatenate(blocks), sets, gram
     return Phi, np.concatenate(blocks), sets
 
 
 def _configuration_forms(names, models, candidates: np.ndarray, loads: dict,
-                         kind: ObjectiveKind, lazy: bool = False, layout: tuple[int, ...] = ()):
-    """(Phi or Φ_jj, g, twoV) of several configurations, stacked (one joblib task).
+                         kind: ObjectiveKind, lazy: bool = False, layout: tuple[int, ...] = (),
+                         grams: bool = False):
+    """(Phi or Φ_jj, g, twoV) of several configurations, stacked (one joblib task); with
+    ``grams`` a fourth item, per load set None or its Gram matrices stacked (M, 1+w, 1+w).
 
     BLAS runs on one thread here, in the main process as in every worker: a multi-threaded
     matrix product sums in another order, and the results must not depend on n_jobs.
     """
     layout = layout or (0,) * len(loads)
     with threadpool_limits(limits=1, user_api="blas"):
-        parts = [_configuration_form(n, m, candidates, loads, kind, lazy, layout)
+        parts = [_configuration_form(n, m, candidates, loads, kind, lazy, layout, grams)
                  for n, m in zip(names, models)]
-    return tuple(np.stack(arrays) for arrays in zip(*parts))
+    out = tuple(np.stack(arrays) for arrays in zip(*(p[:3] for p in parts)))
+    if grams:
+        out += (stack_grams([p[3] for p in parts]),)
+    return out
+
+
+def stack_grams(per_configuration) -> tuple:
+    """Per load set, None (fixed) or its Gram matrices of every configuration stacked
+    (M, 1+w, 1+w), from a sequence (one per configuration or chunk) of per-set tuples,
+    each of single matrices (1+w, 1+w) or of stacks (m, 1+w, 1+w)."""
+    sets = list(zip(*per_configuration))
+    return tuple(None if first is None else
+                 (np.stack(items) if np.ndim(first) == 2 else np.concatenate(items))
+                 for first, items in ((s[0], s) for s in sets))
 
 
 def dense_bytes(n_configurations: int, n_candidates: int, n_loads: int) -> int:
@@ -483,7 +574,9 @@ def candidate_bounds(models, rods: np.ndarray, limits: Limits) -> np.ndarray | N
 
 def build_scenarios(model: Model, configurations=None, loads=None, objective: str = "energy",
                     candidates=None, exclude=None, n_jobs=None, storage: str = "auto",
-                    cache_bytes: int | None = None, limits: Limits | None = None) -> ScenarioSet:
+                    cache_bytes: int | None = None, limits: Limits | None = None,
+                    monte_carlo: MonteCarlo | None = None,
+                    grams: bool | None = None) -> ScenarioSet:
     """Precompute the scenario set of ``model`` (see the module docstring).
 
     ``configurations``: see :func:`configuration_models`; ``loads``: see :func:`load_sets`;
@@ -493,7 +586,11 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     ``storage``: ``"auto"``, ``"dense"`` or ``"lazy"`` (:func:`choose_storage`);
     ``cache_bytes``: a lazy set's block cache (default: a quarter of the free memory, see
     :class:`~placement.search.lazy.LazyPhi`); ``limits``: the force and stroke limits
-    (:class:`~vgtcore.correction.limits.Limits`, default: the model's own).
+    (:class:`~vgtcore.correction.limits.Limits`, default: the model's own); ``monte_carlo``:
+    the sample of the estimate of a random set's β under limits
+    (:class:`~placement.search.realizations.MonteCarlo`, default its defaults); ``grams``:
+    whether to keep the Gram matrices of the random sets' columns (``column_gram``; default:
+    when a candidate has a limit and a load set is random).
     A configuration whose K is singular raises
     :class:`~vgtcore.errors.SingularStructureError` naming it; a scenario that leaves
     nothing to correct (a load set whose cases cancel, no force on a free DOF, precision
@@ -507,18 +604,23 @@ def build_scenarios(model: Model, configurations=None, loads=None, objective: st
     layout = column_layout(model, sets, kind)
     lazy = choose_storage(storage, len(names), rods.size, len(sets) + sum(layout),
                           model.source) == "lazy"
+    limits = Limits.of(model) if limits is None else limits
+    if grams is None:
+        grams = any(layout) and limits.limited(rods)
     tasks = min(len(names), TASKS_PER_WORKER * effective_jobs(n_jobs, len(names)))
     chunks = np.array_split(np.arange(len(names)), tasks)
     parts = parallel_map(_configuration_forms,
                          [([names[i] for i in c], [models[i] for i in c], rods, sets, kind,
-                           lazy, layout) for c in chunks], n_jobs=n_jobs)
-    Phi, g, twoV = (np.concatenate(arrays) for arrays in zip(*parts))
+                           lazy, layout, grams) for c in chunks], n_jobs=n_jobs)
+    Phi, g, twoV = (np.concatenate(arrays) for arrays in zip(*(p[:3] for p in parts)))
+    gram = stack_grams([p[3] for p in parts]) if grams else None
     if lazy:
         Phi = LazyPhi(models, rods, kind.name, Phi, cache_bytes)
-    bounds = candidate_bounds(models, rods, Limits.of(model) if limits is None else limits)
+    bounds = candidate_bounds(models, rods, limits)
     return ScenarioSet(objective=kind.name, Phi=Phi, g=g, twoV=twoV,
                        configurations=tuple(confs), loads=tuple(sets),
                        candidates=tuple(model.rod_ids[i] for i in rods), rod_indices=rods,
                        components=tuple(model.component[i] for i in rods), source=model.source,
                        error_columns=layout if any(layout) else None,
-                       bounds=bounds)
+                       bounds=bounds, column_gram=gram if any(layout) else None,
+                       monte_carlo=monte_carlo)

@@ -13,7 +13,9 @@ its own::
 
 which is added to the model as a random load case of that name (the tables read as in a model
 file, :mod:`vgtcore.model.rod_values`). ``monte_carlo = { samples = 2000, quantile = 0.95 }``
-sets the seeded estimate that the outputs report beside every random set's closed form.
+sets the seeded estimate that the outputs report beside every random set's closed form;
+with force or stroke limits, whose random sets have no closed form, it is also the sample of
+the objective's own estimate (``seed``: its seed, default the study's).
 """
 
 from __future__ import annotations
@@ -116,14 +118,19 @@ def _random_set(v, item: dict, where: str, model) -> LoadCase:
 
 
 def read_monte_carlo(v, spec) -> dict:
-    """The ``monte_carlo`` table: ``samples`` (≥ 2) and ``quantile`` (in (0, 1))."""
+    """The ``monte_carlo`` table: ``samples`` (≥ 2), ``quantile`` (in (0, 1)) and, when
+    given, ``seed`` (≥ 0: the seed of the objective's own estimate under force or stroke
+    limits, :mod:`placement.search.realizations`; default the study's seed)."""
     if spec is None:
         return dict(MONTE_CARLO)
     v.table(spec, "monte_carlo")
-    v.keys(spec, set(MONTE_CARLO), "monte_carlo")
+    v.keys(spec, set(MONTE_CARLO) | {"seed"}, "monte_carlo")
     samples = v.integer(spec.get("samples", MONTE_CARLO["samples"]), "monte_carlo.samples",
                         lower=2)
     quantile = v.number(spec.get("quantile", MONTE_CARLO["quantile"]), "monte_carlo.quantile")
     if not 0 < quantile < 1:
         v.fail("monte_carlo.quantile", f"expected a number between 0 and 1, got {quantile:g}")
-    return {"samples": samples, "quantile": quantile}
+    out = {"samples": samples, "quantile": quantile}
+    if "seed" in spec:
+        out["seed"] = v.integer(spec["seed"], "monte_carlo.seed", lower=0)
+    return out

@@ -138,13 +138,11 @@ def study_from_dict(data: dict, path, models: dict | None = None,
 
 def _check_combination(v, actuators: dict, robust: str, loads, model, refine,
                        candidates) -> None:
-    """Refuse what is not supported together (yet): force/stroke limits with random load
-    sets or with ``refine``, and the residual measure with ``refine``. Limits and the
-    residual measure with ``robust`` are supported (docs/limits.md)."""
+    """Refuse what is not supported together (yet): force/stroke limits with ``refine``, and
+    the residual measure with ``refine``. Limits with ``robust`` or with random load sets
+    (a Monte Carlo estimate), and the residual measure with ``robust``, are supported
+    (docs/limits.md)."""
     limited = actuators["limits"].resolved.limited(candidates)
-    if limited and any(model.load_case(c).random for s in loads for c in s.cases):
-        v.fail("limits", "force/stroke limits cannot be combined with random load sets yet; "
-               "drop one of them")
     if limited and refine is not None:
         v.fail("limits", "force/stroke limits cannot be combined with refine yet (refinement "
                "maximizes the unbounded beta); drop one of them")

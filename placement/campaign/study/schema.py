@@ -192,9 +192,11 @@ def _properties() -> dict:
         "monte_carlo": {"type": "object", "additionalProperties": False,
                         "properties": {"samples": {"type": "integer", "minimum": 2},
                                        "quantile": {"type": "number", "exclusiveMinimum": 0,
-                                                    "exclusiveMaximum": 1}},
+                                                    "exclusiveMaximum": 1},
+                                       "seed": {"type": "integer", "minimum": 0}},
                         "description": "the seeded estimate beside every random set's closed "
-                                       "form"},
+                                       "form; with force or stroke limits the sample of the "
+                                       "objective's own estimate (seed: default the study's)"},
         "resources": {"type": "object", "additionalProperties": False,
                    "properties": {key: ({"type": "number", "exclusiveMinimum": 0}
                                         if key == "memory" else {"type": "integer", "minimum": 1})

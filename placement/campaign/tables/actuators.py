@@ -16,6 +16,12 @@ uses none of them, so that such a study's outputs are what they were without thi
   (the study's overrides, how many candidates have a limit and the range of the bounds);
   with a requirement, ``requirement`` (``value``, ``unit``, ``message``) and ``required``
   (``{"u", "links", "value"}`` of the smallest u whose best placement meets it, or null).
+
+With limits and random load sets the objective is a Monte Carlo estimate
+(:mod:`placement.search.objective.sampled`), and the tables say so: ``placements.csv``
+``estimate`` (``monte carlo``) and ``standard_error`` (of the objective), ``scenarios.csv``
+``beta_standard_error`` (and that of the residual), ``summary.json`` ``estimate``
+(``method``, ``samples``, ``seed``) and per result ``standard_error``.
 """
 
 from __future__ import annotations
@@ -42,14 +48,22 @@ def placement_columns(study: Study, scenarios: ScenarioSet, r: SearchResult, wor
                         float(r.per_scenario[study.measure].iloc[worst])})
     if study.require is not None:
         out["requirement"] = study.require
+    if r.standard_error is not None:
+        out.update(estimate="monte carlo", standard_error=r.standard_error)
     return out
 
 
 def scenario_columns(study: Study, r: SearchResult, k: int) -> dict:
     """The extra columns of the ``scenarios.csv`` row of result ``r`` in scenario k."""
-    if r.measure == "ratio":
-        return {}
-    return {with_unit(r.measure, _unit(study)): float(r.per_scenario[r.measure].iloc[k])}
+    out = {}
+    if r.measure != "ratio":
+        out[with_unit(r.measure, _unit(study))] = float(r.per_scenario[r.measure].iloc[k])
+    if r.standard_error is not None:
+        out["beta_standard_error"] = float(r.per_scenario["beta_standard_error"].iloc[k])
+        if r.measure != "ratio":
+            out[with_unit(f"{r.measure}_standard_error", _unit(study))] = float(
+                r.per_scenario[f"{r.measure}_standard_error"].iloc[k])
+    return out
 
 
 def _unit(study: Study) -> str:
@@ -87,6 +101,12 @@ def summary_keys(study: Study, scenarios: ScenarioSet, results: list[SearchResul
         out["limits"] = {"study": study.limits.record(),
                          "limited_candidates": int(np.isfinite(scenarios.bounds).any(axis=0).sum()),
                          "bound_min": float(finite.min()), "bound_max": float(finite.max())}
+    if scenarios.sampled:
+        out["estimate"] = {"method": "monte carlo", **scenarios.monte_carlo.record(),
+                           "note": "with force or stroke limits a random load set's beta has "
+                                   "no closed form: every objective value is a seeded Monte "
+                                   "Carlo estimate (the same realizations for every "
+                                   "placement), its standard error beside it"}
     if study.require is not None:
         answer = smallest_u(best, study.require, _unit(study))
         out["requirement"] = {"value": study.require, "unit": answer.unit,
@@ -100,6 +120,8 @@ def result_keys(study: Study, scenarios: ScenarioSet, r: SearchResult) -> dict:
     out = {}
     if r.measure != "ratio":
         out["residual_per_scenario"] = keyed(scenarios.labels, r.per_scenario[r.measure])
+    if r.standard_error is not None:
+        out["standard_error"] = r.standard_error
     if scenarios.bounds is not None:
         f = np.stack([scenarios.forces(m, r.positions)
                       for m in range(scenarios.n_configurations)])                 # (M, L, u)

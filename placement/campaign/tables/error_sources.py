@@ -13,7 +13,12 @@ estimate of the same ratio (``mc_beta``, ``mc_standard_error``) from ``mc_sample
 realizations corrected by the direct formulas (:func:`vgtcore.correction.random_errors.monte_carlo`,
 seed ``SeedSequence([seed, u, load set index])``), and the ``quantile`` of the residual v of
 those realizations (``residual_quantile``, J for energy) and of their own ratios v/V
-(``beta_quantile``); ``errors`` independent errors, ``columns`` error columns kept.
+(``beta_quantile``); ``errors`` independent errors, ``columns`` error columns kept. With force
+or stroke limits a random set's β has no closed form: ``beta`` is then the objective's own
+Monte Carlo estimate (``estimate`` = ``monte carlo``, ``beta_standard_error``; the sample of
+the scenario set, :mod:`placement.search.realizations`), ``beta_unbounded`` the closed form
+without limits, and ``mc_beta`` an independent estimate (other realizations, each corrected
+by the direct formulas with the limits).
 """
 
 from __future__ import annotations
@@ -22,10 +27,12 @@ import numpy as np
 import pandas as pd
 
 from vgtcore.correction.load_columns import load_columns
-from vgtcore.correction.random_errors import monte_carlo
+from vgtcore.correction.random_errors import expected_correction, monte_carlo
 from vgtcore.statics import Statics
 
 from placement.search import Problem
+from placement.search.objective.batched import KERNEL
+from placement.search.objective.sampled import standard_errors
 
 
 def failure_table(study, scenarios, results) -> tuple[pd.DataFrame, dict]:
@@ -50,9 +57,13 @@ def random_table(study, configs, scenarios, results) -> tuple[pd.DataFrame, dict
     model = study.model
     sets = [l for l, w in enumerate(scenarios.error_columns or ()) if w]
     rows, per, factored = [], {}, {}
+    sampled = scenarios.sampled
+    limits = study.limits.resolved if sampled else None
     for r in results:
         problem = Problem(scenarios, r.u, study.aggregate)
         beta = problem.objective().beta(r.positions[None, :], intact=True)[0]   # (M, L)
+        if sampled:
+            se = standard_errors(problem.objective(), r.positions[None, :], KERNEL)[0][0]
         links = [scenarios.candidates[p] for p in r.positions]
         per[id(r)] = []
         for l in sets:
@@ -62,7 +73,7 @@ def random_table(study, configs, scenarios, results) -> tuple[pd.DataFrame, dict
             seed = np.random.SeedSequence([study.seed, r.u, l])
             mc = monte_carlo(factored[m], study.loads[l].cases, links, study.objective,
                              samples=study.monte_carlo["samples"], seed=seed,
-                             quantile=study.monte_carlo["quantile"])
+                             quantile=study.monte_carlo["quantile"], limits=limits)
             row = {"method": r.method, "u": r.u, "load_set": scenarios.loads[l],
                    "configuration": scenarios.configurations[m], "beta": float(beta[m, l]),
                    "mc_beta": mc.beta, "mc_standard_error": mc.standard_error,
@@ -70,6 +81,10 @@ def random_table(study, configs, scenarios, results) -> tuple[pd.DataFrame, dict
                    "residual_quantile": mc.residual_quantile, "beta_quantile": mc.beta_quantile,
                    "errors": load_columns(model, study.loads[l].cases).n_errors,
                    "columns": int(scenarios.error_columns[l])}
+            if sampled:
+                row.update(estimate="monte carlo", beta_standard_error=float(se[m, l]),
+                           beta_unbounded=expected_correction(
+                               factored[m], study.loads[l].cases, links, study.objective).beta)
             rows.append(row)
             per[id(r)].append({k: v for k, v in row.items() if k not in ("method", "u")})
     return pd.DataFrame(rows), per

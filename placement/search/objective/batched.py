@@ -35,7 +35,8 @@ precision points).
 Under ``one-failure`` with limits each placement with a link lost is a bounded correction of
 its own (:mod:`placement.search.objective.composed`); with the residual measure the worst
 failure is the one that leaves the largest aggregate residual.
-Limits are not combined with random load sets (refused, see :func:`check_combination`).
+With limits a random load set's β has no closed form: it is a seeded Monte Carlo estimate
+(:mod:`placement.search.objective.sampled`).
 
 Work is cut into chunks of placements so that memory stays bounded; results do not depend on
 the chunking (every operation is elementwise per placement). A lazy scenario set
@@ -54,7 +55,7 @@ import numpy as np
 from vgtcore.correction.bounded import NOISE_TOL, PIVOT_TOL
 
 from placement.errors import PlacementError
-from placement.search.objective import composed
+from placement.search.objective import composed, sampled
 from placement.search.objective.failures import DOWNDATE_TOL, ROBUSTNESS, drop_each, worst_failure
 from placement.search.objective.bounded import BindingItems, binding_items, forces_from_factor
 from placement.search.objective.measures import check_measure, measured
@@ -184,6 +185,8 @@ class Objective:
                  else np.arange(P))
         if self._boundsT is not None and failing:
             return Evaluation(*composed.bounded_failures(self, X, per_scenario))
+        if self.scenarios.sampled:
+            return Evaluation(*sampled.sampled_evaluate(self, X, per_scenario, KERNEL))
         if self._boundsT is not None:
             return self._evaluate_bounded(X, order, step, per_scenario)
         for start in range(0, P, step):
@@ -418,12 +421,17 @@ class Objective:
 
 
 def check_combination(scenarios: ScenarioSet, robust: str, measure: str) -> None:
-    """Refuse, with one line, what is not supported together: force/stroke limits with
-    random load sets (:meth:`~placement.search.scenarios.ScenarioSet.check_bounded`). Limits
-    and the residual measure with ``one-failure`` are supported
-    (:mod:`placement.search.objective.composed`, :func:`~placement.search.objective.failures.worst_failure`)."""
+    """Refuse, with one line, a scenario set with limits and random load sets that lacks
+    the Gram matrices of its columns (:meth:`~placement.search.scenarios.ScenarioSet.check_bounded`).
+    Limits with random load sets (:mod:`placement.search.objective.sampled`), and limits and
+    the residual measure with ``one-failure`` (:mod:`placement.search.objective.composed`,
+    :func:`~placement.search.objective.failures.worst_failure`), are supported."""
     if scenarios.bounds is not None:
         scenarios.check_bounded()
+
+
+#: the factorization the Monte Carlo path of :mod:`placement.search.objective.sampled` uses
+KERNEL = (semidefinite_reduction, pivot_threshold)
 
 
 def noise_floor(scenarios: ScenarioSet) -> np.ndarray:
