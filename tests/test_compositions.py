@@ -191,3 +191,19 @@ def test_a_study_may_ask_for_limits_and_the_residual_under_one_failure(tmp_path)
                          "measure": "residual", "require": 1e-3,
                          "limits": {"max_force": 5e4}}, tmp_path / "s.toml")
     assert (s.robust, s.measure, s.require) == ("one-failure", "residual", 1e-3)
+
+
+def test_vgt_search_with_limits_the_residual_and_a_requirement_under_one_failure(capsys):
+    import json
+    from vgtcli import main
+    from test_limits_placement import WARREN8
+    args = ["search", WARREN8, "--objective", "points", "--method", "exhaustive", "--measure",
+            "residual", "--robust", "one-failure", "--max-force", "5e4", "--json", "--quiet"]
+    assert main([*args, "-u", "3"]) == 0
+    three = json.loads(capsys.readouterr().out)
+    assert three["robust"] == "one-failure" and three["unit"] == "m"
+    assert three["objective"] == pytest.approx(max(three["failures"]["lost"].values()))
+    assert three["failures"]["intact"] <= three["objective"]
+    assert main([*args, "-u", "3", "--require", str(1.0001 * three["objective"])]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["required"]["u"] <= 3 and out["required"]["value"] <= 1.0001 * three["objective"]

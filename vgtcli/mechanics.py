@@ -193,7 +193,8 @@ def _bounded_random_correct(args, model, statics, links, spec: dict, limits) -> 
            "links": list(res.links), "estimate": "monte carlo", "beta": mc.beta,
            "standard_error": mc.standard_error, "beta_unbounded": res.beta,
            "energy_before": res.energy_before, "errors": res.errors,
-           "bounds": dict(zip(res.links, mc.bounds)),
+           "bounds": {link: b if math.isfinite(b) else None       # null: no limit
+                      for link, b in zip(res.links, mc.bounds)},
            "force_mean": dict(zip(res.links, mc.force_mean)),
            "force_std": dict(zip(res.links, force_std.tolist())),
            "stroke_std": dict(zip(res.links, (force_std / k).tolist())),
