@@ -62,6 +62,7 @@ from vgtcore.errors import ConvergenceError, SingularStructureError
 from vgtcore.position import DirectProblem
 from vgtcore.reduced import ReducedPair
 
+from placement.campaign.phases.precompute import monte_carlo_sample
 from placement.search.objective.batched import Objective
 from placement.parallel import one_blas_thread
 from placement.search.scenarios import ScenarioSet, build_scenarios
@@ -95,6 +96,8 @@ class Workspace:
         self.model, self.objective = study.model, study.objective
         self.loads = {ls.name: dict(ls.cases) for ls in study.loads}
         self.limits = study.limits.resolved
+        # the search's own Monte Carlo sample (limits with random sets): the same estimate
+        self.monte_carlo = monte_carlo_sample(study)
         self.robust, self.measure = study.robust, study.measure
         self.box = study.configurations.box
         self.solver = study.solver_model
@@ -141,7 +144,8 @@ class Workspace:
                                                 for k, x in enumerate(coords)},
                                    loads=self.loads, objective=self.objective,
                                    candidates=[self.model.rod_ids[i] for i in union], n_jobs=1,
-                                   storage="dense", limits=self.limits)
+                                   storage="dense", limits=self.limits,
+                                   monte_carlo=self.monte_carlo)
         except SingularStructureError:
             if len(coords) == 1:
                 return [None]

@@ -128,7 +128,6 @@ def study_from_dict(data: dict, path, models: dict | None = None,
                                            configs.count, loads, model, objective, storage,
                                            resources)
     actuators = read_actuator_keys(v, data, model)
-    _check_combination(v, actuators, robust, loads, model, refine, candidates)
     return Study(name=name, path=v.source, description=v.string(data.get("description", ""),
                  "description"), model=model, reduced=reduced, links=links,
                  objective=objective, aggregate=aggregate, methods=tuple(methods),
@@ -139,23 +138,6 @@ def study_from_dict(data: dict, path, models: dict | None = None,
                  monte_carlo=monte_carlo, inputs=tuple(dict.fromkeys(inputs)), export=export,
                  document=copy.deepcopy(data), in_memory=in_memory, refine=refine,
                  compensation=compensation, **actuators)
-
-
-def _check_combination(v, actuators: dict, robust: str, loads, model, refine,
-                       candidates) -> None:
-    """Refuse what is not supported together (yet): force/stroke limits with ``robust`` or
-    with random load sets, and the residual measure with ``robust``. (Refinement maximizes
-    whatever value the search minimizes: it combines with all of them.)"""
-    limited = actuators["limits"].resolved.limited(candidates)
-    if limited and robust != "none":
-        v.fail("limits", f"force/stroke limits cannot be combined with robust = {robust!r} "
-               f"yet; drop one of them")
-    if limited and any(model.load_case(c).random for s in loads for c in s.cases):
-        v.fail("limits", "force/stroke limits cannot be combined with random load sets yet; "
-               "drop one of them")
-    if actuators["measure"] != "ratio" and robust != "none":
-        v.fail("measure", f"measure = {actuators['measure']!r} cannot be combined with "
-               f"robust = {robust!r} yet (use the ratio measure)")
 
 
 def _name(v, data: dict) -> str:
