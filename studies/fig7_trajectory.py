@@ -17,12 +17,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import pandas as pd
+from matplotlib.collections import LineCollection
 
-from vgtcore import load_model  # noqa: E402
-from vgtcore.position import solve_inverse_sequence  # noqa: E402
+from vgtcore import load_model
+from vgtcore.position import solve_inverse_sequence
 
 ROOT = Path(__file__).resolve().parents[1]
 

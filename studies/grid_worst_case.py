@@ -27,12 +27,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from placement.campaign.study.designs import chain
-from placement.campaign.tables.columns import read_links
 from placement.campaign.folder.outputs import write_csv
-from placement.campaign.study.types import RefineOptions
-from placement.campaign.study.reader import load_study
 from placement.campaign.phases.workspace import evaluate_points, maximize
+from placement.campaign.study.designs import chain
+from placement.campaign.study.reader import load_study
+from placement.campaign.study.types import RefineOptions
+from placement.campaign.tables.columns import read_links
 
 
 def best_placements(folder: Path) -> pd.DataFrame:

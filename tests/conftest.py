@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from placement.campaign.runner import run_campaign
+
 from repo import ROOT
 
 CSV_FILES = ("placements.csv", "scenarios.csv", "history.csv", "links.csv",

@@ -14,8 +14,8 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from repo import ROOT
 
+from repo import ROOT
 
 
 def lint(folder: Path) -> subprocess.CompletedProcess:

@@ -86,7 +86,7 @@ def box_point(comp, setting: dict[str, float], text: str) -> np.ndarray:
 
 
 def run_compensate(args) -> None:
-    from placement.campaign.tables.compensation import read_compensation   # imported when used
+    from placement.campaign.tables.compensation import read_compensation  # imported when used
     if args.u < 1:
         raise UsageError(f"--u: expected a number of links >= 1, got {args.u}")
     setting = parse_setting(args.at)

@@ -8,9 +8,9 @@ import json
 import sys
 from pathlib import Path
 
+from vgtcli.errors import UsageError
 from vgtcore.validation import positive_float
 
-from vgtcli.errors import UsageError
 
 def emit_json(obj) -> None:
     """Print one JSON object on stdout (the ``--json`` output of every command)."""
@@ -88,7 +88,8 @@ def positive_number(text: str) -> float:
 
 
 def add_limit_arguments(parser) -> None:
-    """``--max-force`` and ``--max-stroke``: one limit for every link (vgtcore.correction.limits)."""
+    """``--max-force`` and ``--max-stroke``: one limit for every link
+    (vgtcore.correction.limits)."""
     parser.add_argument("--max-force", type=positive_number, metavar="N",
                         help="force limit of every active link, N (replaces the model's)")
     parser.add_argument("--max-stroke", type=positive_number, metavar="M",

@@ -14,11 +14,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vgtcore.export import EXPORT_FORMATS, export_model, opensees_cases
-from vgtcore.model import load_model
-
 from vgtcli.console import add_output_flags, emit_json, link_list
 from vgtcli.errors import UsageError
+from vgtcore.export import EXPORT_FORMATS, export_model, opensees_cases
+from vgtcore.model import load_model
 
 #: the default file name of each form (``{name}``: the model file's stem)
 DEFAULT_NAMES = {"opensees": "{name}_opensees.py", "vtk": "{name}.vtu"}

@@ -17,10 +17,9 @@ import re
 import sys
 import warnings
 
-from vgtcore.errors import VGTError
-
 from vgtcli import interrupts
 from vgtcli.errors import UsageError
+from vgtcore.errors import VGTError
 
 #: the modules that contribute subcommands, in the order they appear in ``vgt --help``
 COMMAND_MODULES = (

@@ -11,18 +11,17 @@ import math
 
 import numpy as np
 
-from vgtcore.correction.direct import correct
-from vgtcore.correction.kinds import OBJECTIVE_KINDS
-from vgtcore.kinematics import mobility
-from vgtcore.correction.limits import Limits
-from vgtcore.model import DIRECTIONS, load_model, parse_combination
-from vgtcore.correction.random_errors import expected_correction, monte_carlo, random_statics
-from vgtcore.member_checks import member_checks
-from vgtcore.statics import Statics
-
 from vgtcli.console import add_limit_arguments, add_output_flags, emit_json, link_list
 from vgtcli.errors import UsageError
 from vgtcli.signoff import print_sign_off, sign_off_json
+from vgtcore.correction.direct import correct
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
+from vgtcore.correction.limits import Limits
+from vgtcore.correction.random_errors import expected_correction, monte_carlo, random_statics
+from vgtcore.kinematics import mobility
+from vgtcore.member_checks import member_checks
+from vgtcore.model import DIRECTIONS, load_model, parse_combination
+from vgtcore.statics import Statics
 
 
 def register(sub) -> None:

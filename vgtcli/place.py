@@ -10,12 +10,10 @@ The results are printed whatever ``--quiet`` says (it hides the progress bars on
 from __future__ import annotations
 
 from placement.campaign.report.truss_views import VIEWS
-from vgtcore.export import EXPORT_FORMATS
-
 from placement.parallel import BACKENDS, check_jobs
-
 from vgtcli.console import add_output_flags, emit_json, rod_list
 from vgtcli.errors import UsageError
+from vgtcore.export import EXPORT_FORMATS
 
 
 def register(sub) -> None:
@@ -100,7 +98,7 @@ def study_with_overrides(args):
 
 
 def run_place(args) -> None:
-    from placement.campaign import run_campaign      # imported when used: the other commands start fast
+    from placement.campaign import run_campaign  # imported when used: the other commands start fast
     check_jobs(args.n_jobs, "--n-jobs")
     if args.force and args.resume:
         raise UsageError("--force and --resume exclude each other")

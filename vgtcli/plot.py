@@ -13,14 +13,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vgtcore.model import load_model
-from vgtcore.statics import Statics
-
 from placement.campaign.folder.outputs import write_figure
-from placement.campaign.report.truss_views import VIEWS, TrussShape, deformed_figure, structure_figure
-
+from placement.campaign.report.truss_views import (
+    VIEWS,
+    TrussShape,
+    deformed_figure,
+    structure_figure,
+)
 from vgtcli.console import add_output_flags, emit_json
 from vgtcli.errors import UsageError
+from vgtcore.model import load_model
+from vgtcore.statics import Statics
 
 FORMATS = (".png", ".pdf", ".svg")
 

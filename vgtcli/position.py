@@ -16,12 +16,11 @@ import math
 
 import numpy as np
 
+from vgtcli.console import add_output_flags, emit_json, parse_assignments
+from vgtcli.errors import UsageError
 from vgtcore.kinematics import solve_kinematics
 from vgtcore.model import DIRECTIONS, load_model
 from vgtcore.position import solve_direct, solve_inverse
-
-from vgtcli.console import add_output_flags, emit_json, parse_assignments
-from vgtcli.errors import UsageError
 
 
 def register(sub) -> None:

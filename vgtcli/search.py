@@ -21,10 +21,6 @@ import tomllib
 
 from tqdm import tqdm
 
-from vgtcore.correction.kinds import OBJECTIVE_KINDS
-from vgtcore.correction.limits import Limits
-from vgtcore.model import load_model, parse_combination
-
 from placement.parallel import BACKENDS, check_jobs
 from placement.search import AGGREGATES, METHODS, Problem, build_scenarios, method_options, search
 from placement.search.objective.failures import ROBUSTNESS
@@ -32,9 +28,17 @@ from placement.search.objective.measures import MEASURES, unit
 from placement.search.realizations import SAMPLES, MonteCarlo
 from placement.search.requirement import meets, smallest_u
 from placement.search.resources import RESOURCE_KEYS, Resources
-
-from vgtcli.console import add_limit_arguments, add_output_flags, emit_json, positive_number, rod_list
+from vgtcli.console import (
+    add_limit_arguments,
+    add_output_flags,
+    emit_json,
+    positive_number,
+    rod_list,
+)
 from vgtcli.errors import UsageError
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
+from vgtcore.correction.limits import Limits
+from vgtcore.model import load_model, parse_combination
 
 
 def register(sub) -> None:
@@ -107,7 +111,7 @@ def _configurations(model, files):
     """``{name: coords}`` of the coordinate files, or None (the model's geometry)."""
     if not files:
         return None
-    from placement.campaign.study.coordinates import read_configurations   # (loads the campaign)
+    from placement.campaign.study.coordinates import read_configurations  # (loads the campaign)
     out = {}
     for path in files:
         for name, coords in read_configurations(path, model, "--configurations"):

@@ -8,16 +8,31 @@ The example models that the tests and benchmarks share are built by :mod:`vgtexa
 """
 
 from .correction.direct import CorrectionResult, correct
-from .errors import (ConvergenceError, KinematicsError, ModelError, NothingToCorrect,
-                     SingularStructureError, VGTError)
 from .correction.influence import Influence, QuadraticForm
+from .errors import (
+                     ConvergenceError,
+                     KinematicsError,
+                     ModelError,
+                     NothingToCorrect,
+                     SingularStructureError,
+                     VGTError,
+)
 from .kinematics import mobility, solve_kinematics
 from .member_checks import MemberChecks, member_checks
-from .model import (LoadCase, Model, ModelBuilder, PrecisionPoint, load_model,
-                    model_from_arrays, model_from_dict, model_schema, model_to_dict,
-                    parse_combination, write_model)
-from .position import (solve_direct, solve_direct_sequence, solve_inverse,
-                       solve_inverse_sequence)
+from .model import (
+                     LoadCase,
+                     Model,
+                     ModelBuilder,
+                     PrecisionPoint,
+                     load_model,
+                     model_from_arrays,
+                     model_from_dict,
+                     model_schema,
+                     model_to_dict,
+                     parse_combination,
+                     write_model,
+)
+from .position import solve_direct, solve_direct_sequence, solve_inverse, solve_inverse_sequence
 from .reduced import ReducedPair, place_full_model
 from .statics import Statics
 

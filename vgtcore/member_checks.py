@@ -165,7 +165,7 @@ def _utilization(model, N: np.ndarray):
     naming its rod."""
     nan = np.full(model.n_rods, np.nan)
     fy = nan if model.fy is None else model.fy
-    I = nan if model.I is None else model.I  # noqa: E741 (the second moment of area)
+    I = nan if model.I is None else model.I
     K = 1.0 if model.buckling_k is None else model.buckling_k
     with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
         stresses = N / model.A

@@ -335,4 +335,5 @@ def _raise_mechanism(K_ff, model, free):
     shown = ", ".join(nodes[:12]) + (f" and {len(nodes) - 12} more" if len(nodes) > 12 else "")
     raise SingularStructureError(
         f"{model.source}: the structure is a mechanism under its supports: {g} free "
-        f"mode{'s' if g != 1 else ''} moving node{'s' if len(nodes) != 1 else ''} {shown or '(none found)'}")
+        f"mode{'s' if g != 1 else ''} moving node{'s' if len(nodes) != 1 else ''} "
+        f"{shown or '(none found)'}")

@@ -9,11 +9,11 @@ grid, and :func:`draw_report` redraws the plots of a results folder.
 
 from placement.campaign.report.plots import draw_report
 from placement.campaign.runner import CampaignResult, run_campaign
-from placement.campaign.study.types import Study
 from placement.campaign.study.builder import build_study, with_keys, write_study
 from placement.campaign.study.reader import load_study, study_from_dict
-from placement.campaign.study_results import StudyResult, run_study
 from placement.campaign.study.schema import study_schema
+from placement.campaign.study.types import Study
+from placement.campaign.study_results import StudyResult, run_study
 from placement.campaign.sweep import plot_sweep, sweep
 
 __all__ = ["CampaignResult", "Study", "StudyResult", "build_study", "draw_report",

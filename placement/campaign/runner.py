@@ -9,7 +9,8 @@ uninterrupted run:
 2. **precompute** — the scenario set (:mod:`placement.campaign.phases.precompute`);
 3. **search** — every method for every u (:mod:`placement.campaign.phases.searches`);
 4. **refinement**, when the study asks for it — configurations between the samples that make
-   the best placements worse, added, and the search run again (:mod:`placement.campaign.phases.refine`);
+   the best placements worse, added, and the search run again
+   (:mod:`placement.campaign.phases.refine`);
 5. **compensation**, when the study asks for it — the best placements' strokes per
    configuration and load set, their interpolant and its error
    (:mod:`placement.campaign.phases.compensation`);
@@ -36,19 +37,19 @@ from pathlib import Path
 from tqdm import tqdm
 
 from placement import parallel
-from placement.campaign.phases.configurations import solve_configurations
-from placement.campaign.phases.compensation import compensate
-from placement.campaign.report.exports import export_best
 from placement.campaign.folder.outputs import INPUTS_DIR, copy_inputs, output_folder
+from placement.campaign.phases.compensation import compensate
+from placement.campaign.phases.configurations import solve_configurations
 from placement.campaign.phases.precompute import precompute
-from placement.campaign.report.plots import draw_report
-from placement.campaign.phases.searches import run_searches
-from placement.campaign.study.types import Study
 from placement.campaign.phases.refine import refine as run_refinement
+from placement.campaign.phases.searches import run_searches
+from placement.campaign.report.exports import export_best
+from placement.campaign.report.plots import draw_report
 from placement.campaign.study.builder import input_digests, write_study
 from placement.campaign.study.reader import load_study, with_refinement
-from placement.campaign.tables.write import write_outputs
+from placement.campaign.study.types import Study
 from placement.campaign.tables.compensation import write_compensation
+from placement.campaign.tables.write import write_outputs
 from placement.search import ScenarioSet, SearchResult
 
 
@@ -110,8 +111,8 @@ def run_campaign(study, output=None, resume: bool = False, force: bool = False,
     ``force`` overwrites an existing folder; ``quiet`` hides the progress bars (stderr);
     ``n_jobs`` / ``backend`` / ``scheduler`` override the study's parallel settings;
     ``plots=False`` skips the PNG plots; ``export`` (forms, e.g. ``("vtk",)``) overrides the
-    study's ``export`` key (:mod:`placement.campaign.report.exports`); ``refine`` turns refinement on
-    (the study's ``refine`` table, or its defaults).
+    study's ``export`` key (:mod:`placement.campaign.report.exports`); ``refine`` turns refinement
+    on (the study's ``refine`` table, or its defaults).
     """
     started = time.perf_counter()
     study = study if isinstance(study, Study) else load_study(study)

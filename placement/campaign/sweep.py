@@ -4,7 +4,8 @@ each in one DataFrame (:func:`sweep`), and its plot (:func:`plot_sweep`).
 ``make`` is any function of the parameters that returns a study — typically one that builds
 a model in code (:class:`vgtcore.model.ModelBuilder`) with, say, a rod area taken from its
 arguments, and a study on it (:func:`~placement.campaign.study.builder.build_study`) with a
-range of u (``links = [1, 4]``). Every point is run by :func:`~placement.campaign.study_results.run_study`.
+range of u (``links = [1, 4]``). Every point is run by
+:func:`~placement.campaign.study_results.run_study`.
 """
 
 from __future__ import annotations

@@ -36,8 +36,8 @@ import numpy as np
 
 from placement import parallel
 from placement.errors import PlacementError
-from placement.search.resources import LIBRARY_HINT, Demand, Resources, check_demand
 from placement.search.problem import Problem
+from placement.search.resources import LIBRARY_HINT, Demand, Resources, check_demand
 from placement.search.result import HISTORY_COLUMNS, SearchResult, make_result
 from placement.search.state import RunState
 
@@ -54,7 +54,7 @@ class Callback:
     per generation, generation 0 included). Each start of a run gets its own copy.
     """
 
-    def __call__(self, method: "SearchMethod", state) -> None:
+    def __call__(self, method: SearchMethod, state) -> None:
         raise NotImplementedError
 
     def to_arrays(self) -> dict[str, np.ndarray]:
@@ -76,7 +76,8 @@ class WorstScenario(Callback):
         self.rows: list[tuple[int, float]] = []
 
     def __call__(self, method, state) -> None:
-        ev = method.report_objective.evaluate(np.asarray(state.best, dtype=np.intp)[None, :], per_scenario=True)
+        best = np.asarray(state.best, dtype=np.intp)[None, :]
+        ev = method.report_objective.evaluate(best, per_scenario=True)
         k = int(ev.worst[0])
         self.rows.append((k, float(ev.beta[0].ravel()[k])))
 

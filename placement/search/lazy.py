@@ -25,11 +25,10 @@ import os
 
 import numpy as np
 
+from placement.parallel import one_blas_thread
 from vgtcore.correction.influence import CandidateColumns
 from vgtcore.linalg import BLOCKED_RHS
 from vgtcore.statics import Statics
-
-from placement.parallel import one_blas_thread
 
 #: candidates per cached column block: as many right-hand sides as the band solves of
 #: :mod:`vgtcore.statics` need to switch to level-3 BLAS (a block of fewer is solved column

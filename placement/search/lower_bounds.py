@@ -51,9 +51,13 @@ from scipy import sparse
 from scipy.optimize import linprog
 from scipy.sparse.csgraph import connected_components
 
-from placement.search.objective.batched import (Objective, noise_floor, pivot_threshold,
-                                       semidefinite_reduction)
 from placement.search.lazy import block_positions
+from placement.search.objective.batched import (
+    Objective,
+    noise_floor,
+    pivot_threshold,
+    semidefinite_reduction,
+)
 from placement.search.objective.measures import measured
 from placement.search.problem import Problem
 from placement.search.scenarios import ScenarioSet
@@ -324,7 +328,7 @@ def lagrangian_bound(aggregate: str, options: BlockOptions, order, base: np.ndar
     return LagrangianBound(weights, options, order, u, per_scenario=aggregate == "max")
 
 
-_ROOT_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_ROOT_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def separable(problem: Problem) -> bool:

@@ -11,8 +11,8 @@ the caller's prefix: ``ga.population: expected an integer >= 2, got 1``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import MISSING, field, fields
-from typing import Callable, Mapping
 
 #: kinds of option values
 KINDS = ("int", "float", "probability", "bool", "choice")

@@ -12,16 +12,16 @@ repairs rows that repeat a rod or break a quota: what every search method shares
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Mapping
 
 import numpy as np
 
 from placement.errors import PlacementError
+from placement.search.objective.batched import AGGREGATES, Objective, check_combination
 from placement.search.objective.failures import ROBUSTNESS
 from placement.search.objective.measures import check_measure
-from placement.search.objective.batched import AGGREGATES, Objective, check_combination
 from placement.search.scenarios import ScenarioSet
 
 

@@ -19,13 +19,13 @@ from contextlib import nullcontext
 from placement.errors import PlacementError
 from placement.parallel import backend as parallel_backend
 from placement.search.driver import Callback, SearchMethod, run
-from placement.search.resources import LIBRARY_HINT, Resources
 from placement.search.methods.baselines import Greedy, GreedySwap, RandomSearch
 from placement.search.methods.bnb import BranchAndBound
 from placement.search.methods.exhaustive import Exhaustive
 from placement.search.methods.ga import GeneticSearch
 from placement.search.options import parse_options
 from placement.search.problem import Problem
+from placement.search.resources import LIBRARY_HINT, Resources
 from placement.search.result import SearchResult
 
 #: every search method by name, in the order the documentation lists them

@@ -35,7 +35,8 @@ class SearchResult:
     (ascending); ``objective``: the aggregate value (of the ``measure``); ``per_scenario``:
     DataFrame of β indexed by (configuration, load), with a ``residual`` column too when the
     measure is the residual (under ``one-failure``: of the worst failure, and
-    :data:`AFTER_ANY_FAILURE` the largest residual over the loss of each link); ``worst``: the arg-worst (configuration, load) by the measure;
+    :data:`AFTER_ANY_FAILURE` the largest residual over the loss of each link); ``worst``: the
+    arg-worst (configuration, load) by the measure;
     ``evaluations``: placements evaluated on all scenarios; ``scenario_evaluations``:
     placement × scenario pairs; ``seconds``: wall time; ``history``: DataFrame with
     columns iteration, best, mean, evaluations (plus method-specific ones); ``info``:

@@ -36,7 +36,7 @@ class RunState:
     def done(self) -> bool:
         return bool(self.message)
 
-    def advanced(self, objective, rows=(), **changes) -> "RunState":
+    def advanced(self, objective, rows=(), **changes) -> RunState:
         """The next state: one more step, the counters of ``objective``, ``rows`` appended
         to the history, and ``changes`` (best, value, message, data ...)."""
         history = self.history
@@ -62,7 +62,7 @@ class RunState:
         return out
 
     @classmethod
-    def from_arrays(cls, d) -> "RunState":
+    def from_arrays(cls, d) -> RunState:
         return cls(step=int(d["step"]), best=np.array(d["best"], dtype=np.intp),
                    value=float(d["value"]), evaluations=int(d["evaluations"]),
                    scenario_evaluations=int(d["scenario_evaluations"]),

@@ -1,5 +1,5 @@
-"""Throughput of the bounded correction (:func:`vgtcore.correction.bounded.box_qp`) against the unbounded
-batched solve, on VGT placements × scenarios.
+"""Throughput of the bounded correction (:func:`vgtcore.correction.bounded.box_qp`) against the
+unbounded batched solve, on VGT placements × scenarios.
 
 Run from anywhere: ``python studies/benchmarks/bounded_throughput.py [--batch 60000]``; writes
 ``results/benchmarks/bounded_throughput.csv``.
@@ -36,11 +36,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from placement.campaign.folder.outputs import write_csv
 from vgtcore import Influence, Statics
 from vgtcore.correction.bounded import box_qp
 from vgtexamples.models import vgt4_configurations
-
-from placement.campaign.folder.outputs import write_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "bounded_throughput.csv"

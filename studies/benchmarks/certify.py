@@ -47,16 +47,16 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
 from memory import peak_mem_mb
-from placement.campaign.phases.configurations import solve_configurations
+
 from placement.campaign.folder.outputs import write_csv
+from placement.campaign.phases.configurations import solve_configurations
 from placement.campaign.phases.precompute import precompute
 from placement.campaign.runner import Progress
 from placement.campaign.study.reader import load_study
 from placement.search import Problem, build_scenarios, search
-from placement.search.lower_bounds import relative_gap, root_bound
 from placement.search.driver import run
+from placement.search.lower_bounds import relative_gap, root_bound
 from vgtexamples.models import vgt4_configurations
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,7 +12,8 @@ placed from each.
 
 * ``exhaustive`` evaluates all C(93, 4) = 2,919,735 placements; ``bnb`` certifies the same
   optimum by branch-and-bound (nodes, evaluations and time recorded);
-* ``ga`` with the library defaults (:class:`placement.search.methods.ga.GAOptions`, one start, exchange
+* ``ga`` with the library defaults (:class:`placement.search.methods.ga.GAOptions`, one start,
+exchange
   polish), seeds 0..19: found (|value − optimum| ≤ 1e-12 relative), evaluations (the
   single-link profile, generations, neighbour descents and polish), value, seconds;
 * ``ga_plain``: the GA as it was before neighbour moves (``neighbours=0, bias=0, seeds=0,
@@ -36,12 +37,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-from vgtexamples.models import vgt4_configurations
-from placement.search.scenarios import build_scenarios
-from placement.search import Problem, search
-from placement.campaign.folder.outputs import write_csv
 from memory import peak_mem_mb
+
+from placement.campaign.folder.outputs import write_csv
+from placement.search import Problem, search
+from placement.search.scenarios import build_scenarios
+from vgtexamples.models import vgt4_configurations
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "ga_vgt_seeds.csv"

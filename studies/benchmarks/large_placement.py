@@ -16,10 +16,12 @@ over 10 configurations × 3 load sets:
   rods' density, recomputed in every configuration).
 
 Methods, each seed 0..9: ``ga`` — the ``"ga"`` method with its defaults (one start,
-exchange polish), replayed from its public pieces (:class:`~placement.search.methods.ga.GeneticSearch`
-driven by :func:`~placement.search.driver.drive`, then :func:`~placement.search.methods.local.exchange`) so that the polish sweeps appear in the history
-(checked against ``search(problem, "ga")`` for the first seed); ``ga_noseeds`` — the same
-with ``seeds=0`` (no elimination seeds: the GA before them); ``ga_plain`` — with
+exchange polish), replayed from its public pieces
+(:class:`~placement.search.methods.ga.GeneticSearch` driven by
+:func:`~placement.search.driver.drive`, then
+:func:`~placement.search.methods.local.exchange`) so that the polish sweeps appear in the history
+(checked against ``search(problem, "ga")`` for the first seed); ``ga_noseeds`` — the same with
+``seeds=0`` (no elimination seeds: the GA before them); ``ga_plain`` — with
 ``neighbours=0, bias=0, stall=40, seeds=0`` (the GA before neighbour moves and biased draws);
 ``random`` — the best of as many random placements as that GA seed evaluated;
 ``greedy+swap`` (deterministic, once).
@@ -45,15 +47,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from placement.search.methods.local import exchange
+from placement.campaign.folder.outputs import write_csv
+from placement.search import Problem, search
 from placement.search.driver import drive
 from placement.search.methods.ga import GAOptions, GeneticSearch
-from placement.search.scenarios import build_scenarios
-from placement.search import Problem, search
+from placement.search.methods.local import exchange
 from placement.search.result import history_frame
-from vgtexamples.models import mast_model
+from placement.search.scenarios import build_scenarios
 from vgtcore.model import LoadCase
-from placement.campaign.folder.outputs import write_csv
+from vgtexamples.models import mast_model
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "benchmarks" / "large_placement.csv"

@@ -58,9 +58,9 @@ def one_run(storage: str, M: int) -> dict:
     """Build and search once (in this process); the row of the CSV."""
     sys.path.insert(0, str(HERE))
     from large_placement import mast_problem
-    from placement.search import lazy, scenarios
+
+    from placement.search import Problem, lazy, scenarios, search
     from placement.search.scenarios import ScenarioStorageWarning, build_scenarios
-    from placement.search import Problem, search
 
     model, _ = mast_problem()
     confs = configurations(model.coords, M)

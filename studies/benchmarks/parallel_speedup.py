@@ -11,7 +11,8 @@ The phases of ``vgt place studies/paper_vgt.toml``, driven through the placement
   energy form (Φ, g, 2V, eqs 22-27) of every configuration, 93 candidate rods, 3 load sets;
 * ``precompute_campaign`` — the campaign's own precompute (chunks of 8 configurations, each
   saved to the checkpoint folder as it arrives);
-* ``search_ga`` — the campaign's checkpointed GA (:func:`placement.search.driver.run` with a checkpoint, as a campaign runs it)
+* ``search_ga`` — the campaign's checkpointed GA (:func:`placement.search.driver.run` with a
+checkpoint, as a campaign runs it)
   at u = 12 with the study's settings: 3 starts of 100 × 250 (stall 60), in parallel over
   the starts;
 * ``search_exhaustive`` — ``exhaustive`` at u = 3 (C(93, 3) = 129,766 sets) in blocks of
@@ -51,27 +52,27 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")        # before numpy is imported (see the docstring)
 
-import argparse                                                       # noqa: E402
-import itertools                                                      # noqa: E402
-import math                                                           # noqa: E402
-import tempfile                                                       # noqa: E402
-import time                                                           # noqa: E402
-from pathlib import Path                                              # noqa: E402
+import argparse
+import itertools
+import math
+import tempfile
+import time
+from pathlib import Path
 
-import numpy as np                                                    # noqa: E402
-import pandas as pd                                                   # noqa: E402
-
-from placement import parallel                                                 # noqa: E402
-from placement.campaign.phases.configurations import solve_configurations            # noqa: E402
-from placement.campaign.folder.outputs import Checkpoint, write_csv                  # noqa: E402
-from placement.campaign.phases import precompute as campaign_precompute          # noqa: E402
-from placement.campaign.runner import Progress                                # noqa: E402
-from placement.campaign.phases.searches import CAMPAIGN_OPTIONS, CHECKPOINT_EVERY, run_seed  # noqa: E402
-from placement.campaign.study.reader import load_study                        # noqa: E402
-from placement.search import Problem, WorstScenario, run, search              # noqa: E402
-from placement.search.methods.ga import GAOptions, GeneticSearch              # noqa: E402
-from placement.search.scenarios import TASKS_PER_WORKER, build_scenarios      # noqa: E402
+import numpy as np
+import pandas as pd
 from memory import peak_mem_mb
+
+from placement import parallel
+from placement.campaign.folder.outputs import Checkpoint, write_csv
+from placement.campaign.phases import precompute as campaign_precompute
+from placement.campaign.phases.configurations import solve_configurations
+from placement.campaign.phases.searches import CAMPAIGN_OPTIONS, CHECKPOINT_EVERY, run_seed
+from placement.campaign.runner import Progress
+from placement.campaign.study.reader import load_study
+from placement.search import Problem, WorstScenario, run, search
+from placement.search.methods.ga import GAOptions, GeneticSearch
+from placement.search.scenarios import TASKS_PER_WORKER, build_scenarios
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "studies" / "paper_vgt.toml"

@@ -36,9 +36,10 @@ geometry evaluations ``local_terms`` and gradient + Newton-matrix assemblies
 ``newton_terms`` (:mod:`vgtcore.position.assembly`) — on the lean path of models up to
 ``LEAN_LIMIT`` free DOFs, the rod lengths ``Rods.lengths`` and Jacobians ``Rods.jacobian``
 (:mod:`vgtcore.position.lean`) — set-up checks and failed sub-step
-attempts included, counted in one extra untimed run; SciPy: its counts); ``time_s`` (best of ``--repeats`` runs of the whole sequence,
-fewer when the runs of a row pass ``BUDGET_S``); ``max_rod_error_m`` (max |l_i − L_i| over
-rigid rods and steps), ``max_actuator_error_m`` (direct: over the set actuators),
+attempts included, counted in one extra untimed run; SciPy: its counts); ``time_s`` (best of
+``--repeats`` runs of the whole sequence, fewer when the runs of a row pass ``BUDGET_S``);
+``max_rod_error_m`` (max |l_i − L_i| over rigid rods and steps), ``max_actuator_error_m`` (direct:
+over the set actuators),
 ``objective`` (inverse: Σ over steps of φ of eq 38; each solver's ``D`` come from its own
 previous step), ``objective_gap`` (inverse: max over steps of φ minus the minimum of that
 step's problem, from the same start and ``D``, found by ``solve_inverse`` at ``TIGHT``),
@@ -67,22 +68,29 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")     # before numpy: see "Timing" in the docstring
 
-import argparse  # noqa: E402
-import time  # noqa: E402
+import argparse
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from unittest import mock
 
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from scipy.optimize import least_squares, minimize  # noqa: E402
+import numpy as np
+import pandas as pd
+from memory import peak_mem_mb
+from scipy.optimize import least_squares, minimize
 
-from vgtcore import load_model, model_from_arrays  # noqa: E402
-from vgtcore.geometry import rod_dofs, rod_vectors  # noqa: E402
-from vgtcore.position import (assembly, direct, inverse, lean,  # noqa: E402
-                              mirrored_components, solve_direct_sequence, solve_inverse,
-                              solve_inverse_sequence)
-from memory import peak_mem_mb  # noqa: E402
+from vgtcore import load_model, model_from_arrays
+from vgtcore.geometry import rod_dofs, rod_vectors
+from vgtcore.position import (
+    assembly,
+    direct,
+    inverse,
+    lean,
+    mirrored_components,
+    solve_direct_sequence,
+    solve_inverse,
+    solve_inverse_sequence,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "studies" / "models"

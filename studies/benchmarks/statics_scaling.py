@@ -84,8 +84,8 @@ def case(bays: int, cells: int):
 # -- workers (each size in fresh subprocesses) -----------------------------------------------
 
 def work_ours(bays: int, cells: int, repeat: int, out: Path) -> dict:
-    from vgtexamples.models import AREA, E_STEEL
     from vgtcore import Statics, model_from_arrays
+    from vgtexamples.models import AREA, E_STEEL
     base = max_rss_mb()
     coords, rods, fixed, loads = case(bays, cells)
     F = loads["L1"].ravel()

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vgtexamples.models import mast_model
 from vgtcore.model import model_from_dict, model_to_dict
+from vgtexamples.models import mast_model
 
 BAYS, WIDTH = 12, 1.0
 ALPHA = 1.2e-5              # 1/K

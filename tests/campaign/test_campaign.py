@@ -1,5 +1,6 @@
 """The campaign runner: resume after SIGKILL, determinism over n_jobs, overwrite rules, and the
-bundled Fig. 4 study against an independent exhaustive loop over vgtcore.correction.direct.correct."""
+bundled Fig. 4 study against an independent exhaustive loop over
+vgtcore.correction.direct.correct."""
 
 import itertools
 import json
@@ -8,17 +9,17 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from placement.campaign.folder.outputs import Checkpoint, prepare_output
 from placement.campaign.runner import run_campaign
 from vgtcli import main
-from placement.campaign.folder.outputs import Checkpoint, prepare_output
 from vgtcore import Statics, load_model
 from vgtcore.correction.direct import correct
+
 from repo import MODELS, ROOT
 
 SMALL = f"""

@@ -21,7 +21,8 @@ import placement.campaign.runner as runner
 from placement.campaign.folder.lock import LOCK_NAME, FolderLock
 from placement.campaign.folder.outputs import CHECKPOINT_VERSION, Checkpoint
 from vgtcli import main
-from repo import FIG7, ROOT
+
+from repo import FIG7
 
 STUDY = f"""
 name = "small"
@@ -251,12 +252,13 @@ def test_a_random_load_sets_chunks_are_read_back_not_taken_for_damaged(tmp_path)
     such chunks back as they were saved (it once expected one column per load set, called
     every chunk damaged and computed it again)."""
     import warnings
+
     from placement.campaign.phases.configurations import solve_configurations
     from placement.campaign.phases.precompute import precompute
     from placement.campaign.runner import Progress
     from placement.campaign.study.reader import study_from_dict
-    from vgtexamples.models import warren
     from vgtcore.model import model_to_dict
+    from vgtexamples.models import warren
 
     data = model_to_dict(warren(bays=4))
     (tmp_path / "w.json").write_text(json.dumps(data))

@@ -26,7 +26,8 @@ from distributed import Client, LocalCluster
 
 from placement import parallel
 from vgtcli import main
-from repo import MODELS, ROOT
+
+from repo import MODELS
 
 STARTUP = 30          # seconds for the scheduler and the workers to come up
 RUN = 90              # seconds for one campaign run

@@ -13,14 +13,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vgtcore import Statics, correct, load_model, model_to_dict
-from vgtexamples.models import warren
-from vgtcore.correction.random_errors import expected_correction, monte_carlo
-from vgtcli import main
-
 from placement.campaign import load_study, run_campaign
 from placement.errors import StudyError
 from placement.search import Problem, build_scenarios
+from vgtcli import main
+from vgtcore import Statics, correct, load_model, model_to_dict
+from vgtcore.correction.random_errors import expected_correction, monte_carlo
+from vgtexamples.models import warren
+
 from repo import ROOT
 
 MAST = ROOT / "studies" / "models" / "mast12.toml"
@@ -83,8 +83,8 @@ methods = ["exhaustive", "bnb", "ga"]
 robust = "{robust}"
 candidates = {{ kinds = ["rod"], exclude = ["chords"] }}
 monte_carlo = {{ samples = 400 }}
-loads = ["F1", "hot", {{ name = "fab", kind = "random", length_sigma = {{ default = 1e-4, chords = 2e-4 }} }}]
-[ga]
+loads = ["F1", "hot", {{ name = "fab", kind = "random", length_sigma = {{ default = 1e-4, chords =
+2e-4 }} }}] [ga]
 population = 20
 generations = 15
 ''')

@@ -20,6 +20,7 @@ import pytest
 
 import placement.campaign.runner as runner
 from placement.campaign.runner import run_campaign
+
 from repo import FIG7, ROOT
 
 STUDY = f"""
@@ -163,6 +164,7 @@ def test_an_error_raised_while_an_interrupt_unwinds_is_the_interrupt(monkeypatch
     thread it had not started when Ctrl-C came) ends as the interrupt, not as its error;
     an error with no interrupt behind it is not swallowed."""
     import importlib
+
     from vgtcli.interrupts import Interrupted
     cli = importlib.import_module("vgtcli.main")         # the module (the package exports main)
 

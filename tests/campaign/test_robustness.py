@@ -11,16 +11,23 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vgtcli import main
-from vgtcore import (ModelError, NothingToCorrect, Statics, load_model, model_from_dict,
-                     model_to_dict)
-from vgtcore.correction.direct import correct
-from vgtcore.correction.initial_residual import load_set_vector
 import placement.campaign.runner as runner
 from placement.campaign import study_from_dict
 from placement.errors import LimitError
 from placement.search import Problem, build_scenarios, search
 from placement.search.resources import Resources
+from vgtcli import main
+from vgtcore import (
+    ModelError,
+    NothingToCorrect,
+    Statics,
+    load_model,
+    model_from_dict,
+    model_to_dict,
+)
+from vgtcore.correction.direct import correct
+from vgtcore.correction.initial_residual import load_set_vector
+
 from repo import MODELS, ROOT
 
 WARREN = MODELS / "warren8.toml"

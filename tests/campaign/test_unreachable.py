@@ -9,7 +9,6 @@ from B2 and at a1 from G1, which needs |a1 − 0.8| ≤ |G1 B2| ≤ a1 + 0.8."""
 import json
 import math
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -18,10 +17,15 @@ import pytest
 from placement.campaign.runner import run_campaign
 from vgtcli import main
 from vgtcore.errors import ConvergenceError
-from vgtexamples.models import tilting_mast
-from vgtcore.position import (DirectProblem, solve_direct, solve_direct_sequence,
-                              solve_inverse_sequence)
 from vgtcore.model import load_model
+from vgtcore.position import (
+    DirectProblem,
+    solve_direct,
+    solve_direct_sequence,
+    solve_inverse_sequence,
+)
+from vgtexamples.models import tilting_mast
+
 from repo import MODELS
 
 GRID = [{"a1": a, "a2": b} for a in (0.9, 1.1, 1.3) for b in (0.92, 1.11, 1.3)]

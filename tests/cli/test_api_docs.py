@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import pandas as pd
+
 from repo import ROOT
 
 DOCS = ROOT / "docs"

@@ -1,15 +1,15 @@
 """`vgt check`, `vgt static`, `vgt correct`: JSON against the library, one-line errors, exit 2."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from vgtcli import main
 from vgtcore import Statics, load_model
 from vgtcore.correction.direct import correct
 from vgtcore.initial_strain import error_deviations
-from vgtcli import main
+
 from repo import MODELS
 
 WARREN = str(MODELS / "warren8.toml")
@@ -55,8 +55,11 @@ def test_static_of_a_fixed_and_a_random_case_reports_the_mean_beside_the_deviati
     data = json.loads(out)
     model = load_model(path)
     statics = Statics(model)
-    nodes = lambda key: np.array([data[key][n] for n in model.node_ids]).ravel()
-    rods = lambda key: np.array([data[key][r] for r in model.rod_ids])
+    def nodes(key):
+        return np.array([data[key][n] for n in model.node_ids]).ravel()
+
+    def rods(key):
+        return np.array([data[key][r] for r in model.rod_ids])
     assert code == 0 and data["random"] is True
     delta = statics.displacements("tip")
     forces = statics.case_axial_forces("tip")         # to round-off of the largest entry

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from vgtcli import main
-from repo import ROOT
 
+from repo import ROOT
 
 
 def bash_lines(page: Path) -> list[str]:

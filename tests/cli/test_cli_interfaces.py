@@ -15,6 +15,7 @@ from vgtcli import main
 from vgtcli.main import build_parser
 from vgtcore import ModelBuilder, Statics, load_model, write_model
 from vgtcore.position import solve_direct
+
 from repo import MODELS, ROOT
 
 WARREN = str(MODELS / "warren8.toml")

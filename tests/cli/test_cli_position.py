@@ -1,15 +1,15 @@
 """``vgt direct``, ``vgt inverse`` and ``vgt kinematics`` through vgtcli.main."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 
 from vgtcli import main
-from vgtexamples.models import fourbar
 from vgtcore import load_model, model_to_dict
 from vgtcore.kinematics import solve_kinematics
 from vgtcore.position import solve_inverse
+from vgtexamples.models import fourbar
+
 from repo import MODELS
 
 FIG6 = f"{MODELS}/fig6.toml"

@@ -1,14 +1,14 @@
 """``vgt search``: JSON output agrees with the API; bad requests exit with code 2 and one line."""
 
 import json
-from pathlib import Path
 
 import pytest
 
-from vgtcore import load_model, model_from_dict, model_to_dict
-from vgtcli import main
-from placement.search.scenarios import build_scenarios
 from placement.search import Problem, search
+from placement.search.scenarios import build_scenarios
+from vgtcli import main
+from vgtcore import load_model, model_from_dict, model_to_dict
+
 from repo import ROOT
 
 WARREN8 = ROOT / "studies" / "models" / "warren8.toml"

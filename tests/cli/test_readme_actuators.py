@@ -12,13 +12,12 @@ import json
 import os
 import re
 import shlex
-from pathlib import Path
 
 import pytest
 
 from vgtcli import main
-from repo import ROOT
 
+from repo import ROOT
 
 
 def block(marker: str) -> str:

@@ -1,4 +1,5 @@
-"""The correction solver (eqs 19-30) against independent minimizations and the paper's identities."""
+"""The correction solver (eqs 19-30) against independent minimizations and the paper's
+identities."""
 
 import numpy as np
 import pytest
@@ -8,6 +9,7 @@ from vgtcore import ModelError, Statics, model_from_dict, model_to_dict
 from vgtcore.correction.components import build_components, local_rod_vectors
 from vgtcore.correction.direct import correct, corrected_displacements, influence_matrix
 from vgtexamples.models import tower3d, warren
+
 from repo import ROOT
 
 
@@ -236,7 +238,6 @@ def test_an_objective_kind_is_one_object_named_as_files_name_it(truss):
 
 def test_a_link_that_does_not_move_the_points_gets_no_force():
     """warren8 is statically determinate: a stroke of v4 moves T4 only, not B3 or B5."""
-    from pathlib import Path
 
     from vgtcore import Influence, load_model
 

@@ -79,4 +79,4 @@ def test_points_form_needs_precision_points():
     data["precision_points"] = []
     influence = Influence(Statics(model_from_dict(data)))
     with pytest.raises(ModelError, match="precision points"):
-        influence.points_form
+        influence.points_form  # noqa: B018 (the property raises)

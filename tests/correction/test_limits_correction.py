@@ -5,7 +5,8 @@ The reference writes each objective as a least-squares problem ``½|R f + t|²``
 energy: R = Λ^½ Qᵀ U, t = Λ^½ Qᵀ δ from the eigen-decomposition K = Q Λ Qᵀ (eq 22);
 points: R = ξ^½ U_c, t = ξ^½ δ_c (eqs 28-30); component: the same with k^e in local axes
 (eqs 2-17) — and solves it with ``scipy.optimize.lsq_linear`` (BVLS), which shares no code
-with ``vgtcore.correction.bounded``. The minimum-norm forces of dependent links are checked by SLSQP on
+with ``vgtcore.correction.bounded``. The minimum-norm forces of dependent links are checked by SLSQP
+on
 ``min ½|x|²`` over the optimal set ``{x in the box : R x = R f*}``.
 """
 
@@ -19,8 +20,8 @@ from vgtcli import main
 from vgtcore import ModelError, Statics, load_model, model_from_dict, model_to_dict
 from vgtcore.correction.components import build_components, local_rod_vectors
 from vgtcore.correction.direct import correct, influence_matrix
-from vgtexamples.models import warren
 from vgtcore.correction.limits import Limits
+from vgtexamples.models import warren
 
 RTOL = 1e-10
 
@@ -127,7 +128,7 @@ def test_bounded_correction_equals_bvls_with_the_minimum_norm_split(statics, obj
     np.testing.assert_allclose(res.strokes, res.forces / model.axial_stiffness[S], rtol=1e-14)
     # active_bounds names the limit a link sits at, and only those
     at = np.isclose(np.abs(res.forces), bound, rtol=1e-12)
-    for a, hit, F, e, r in zip(res.active_bounds, at, force, stroke, S):
+    for a, hit, F, _e, r in zip(res.active_bounds, at, force, stroke, S):
         if not hit:
             assert a is None
         elif a is not None:

@@ -8,14 +8,12 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from placement.search import Problem, build_scenarios
 from vgtcore import Statics, correct, model_from_dict, model_to_dict
 from vgtcore.correction.limits import Limits
-from vgtexamples.models import error_load_sets, tower3d, warren, with_errors
-from vgtcore.initial_strain import equivalent_forces, error_deviations
 from vgtcore.correction.random_errors import expected_correction, monte_carlo, random_statics
-
-from placement.search import Problem, build_scenarios
-
+from vgtcore.initial_strain import equivalent_forces, error_deviations
+from vgtexamples.models import error_load_sets, tower3d, warren, with_errors
 
 MODELS = {"warren": lambda: with_errors(warren(bays=4, components=True)),
           "tower": lambda: with_errors(tower3d(levels=2, seed=1), seed=1)}

@@ -13,13 +13,12 @@ import pytest
 from placement import build_study, run_study
 from vgtcli import main
 from vgtcore import ModelError, Statics, correct, load_model, model_to_dict
-from vgtexamples.models import tower3d
 from vgtcore.export import opensees_script
 from vgtcore.model import ROD_KINDS
+from vgtexamples.models import tower3d
 
 from opensees_run import run_opensees
-from repo import MODELS, ROOT
-
+from repo import MODELS
 
 
 def strained_model(folder: Path) -> Path:

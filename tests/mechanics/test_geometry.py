@@ -5,8 +5,16 @@ import pytest
 import scipy.sparse as sp
 
 from vgtcore import model_from_dict
-from vgtcore.geometry import (expanded_rod_vectors, geometric_matrix, rod_dofs, rod_lengths,
-                              rod_vectors, stiffness_matrix, weighted_gram, weighted_t)
+from vgtcore.geometry import (
+    expanded_rod_vectors,
+    geometric_matrix,
+    rod_dofs,
+    rod_lengths,
+    rod_vectors,
+    stiffness_matrix,
+    weighted_gram,
+    weighted_t,
+)
 
 
 def random_truss(dim, n=7, b=15, seed=0):

@@ -8,8 +8,8 @@ from vgtcore import KinematicsError, load_model, model_from_dict, model_to_dict
 from vgtcore.kinematics import accelerations, mobility, solve_kinematics, velocities
 from vgtcore.position import solve_direct
 from vgtexamples.models import fourbar, platform
-from repo import MODELS
 
+from repo import MODELS
 
 
 def fd_motion(model, rates, accels, h=1e-3):

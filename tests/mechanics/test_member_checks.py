@@ -10,7 +10,6 @@ process, tests/support/opensees_run.py)."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -217,7 +216,7 @@ def strained_tower():
     for rod in base["rods"]:
         rod["alpha"] = 1.2e-5
     base["loads"].append({"name": "mixed", "forces": base["loads"][0]["forces"],
-                          "temperature": {r: 30.0 for r in rods[::4]},
+                          "temperature": dict.fromkeys(rods[::4], 30.0),
                           "length_errors": {r: float(x) for r, x in
                                             zip(rods[1::3], rng.normal(0, 2e-4, len(rods[1::3])))}})
     return model_from_dict(base, source="strained-tower")

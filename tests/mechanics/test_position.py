@@ -10,18 +10,32 @@ import pytest
 import scipy.sparse as sp
 from scipy.optimize import minimize
 
-from vgtexamples.models import FOURBAR, STEEL, circle_intersection, fourbar, platform, side_of
-from vgtcore import (ConvergenceError, ModelError, SingularStructureError, load_model,
-                     model_from_dict, model_to_dict)
+from vgtcore import (
+    ConvergenceError,
+    ModelError,
+    SingularStructureError,
+    load_model,
+    model_from_dict,
+    model_to_dict,
+)
 from vgtcore.geometry import expanded_rod_vectors
 from vgtcore.linalg import factorize
-from vgtcore.position import (assembly, direct, inverse, mirrored_components, solve_direct,
-                              solve_direct_sequence, solve_inverse, solve_inverse_sequence)
+from vgtcore.position import (
+    assembly,
+    direct,
+    inverse,
+    mirrored_components,
+    solve_direct,
+    solve_direct_sequence,
+    solve_inverse,
+    solve_inverse_sequence,
+)
 from vgtcore.position.assembly import Assembly, local_terms, newton_terms, rod_weights
 from vgtcore.position.direct import NEWTON_RANGE, STEP_CAP
 from vgtcore.position.lean import Rods
-from repo import MODELS
+from vgtexamples.models import FOURBAR, STEEL, circle_intersection, fourbar, platform, side_of
 
+from repo import MODELS
 
 
 def fig6():

@@ -2,7 +2,6 @@
 
 import copy
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +10,8 @@ from scipy.spatial.transform import Rotation
 from vgtcore import ModelError, Statics, load_model, model_from_dict
 from vgtcore.position import solve_direct_sequence
 from vgtcore.reduced import ReducedPair, place_full_model, rigid_rotations
+
 from repo import MODELS
-
-
 
 # -- synthetic pairs ------------------------------------------------------------------------
 

@@ -11,11 +11,11 @@ import pytest
 
 from vgtcore import SingularStructureError, Statics
 from vgtcore import statics as statics_module
-from vgtexamples.models import mast_arrays, mast_model, mast_supports_and_loads
 from vgtcore.geometry import expanded_rod_vectors
 from vgtcore.linalg import BLOCKED_RHS
 from vgtcore.model import model_from_arrays
 from vgtcore.statics import ORDER_LIMIT
+from vgtexamples.models import mast_arrays, mast_model, mast_supports_and_loads
 
 
 def _dense_reference(model):
@@ -35,7 +35,8 @@ def test_band_path_matches_a_dense_solve(bays, cells):
         F = model.load_vector(case)
         ref = np.linalg.solve(K_ff, F[free])
         got = statics.displacements(case)[free]
-        assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max()  # cond(K_ff) ~ 1e6: both solves carry ~1e-10
+        # cond(K_ff) ~ 1e6: both solves carry ~1e-10
+        assert np.abs(got - ref).max() <= 1e-9 * np.abs(ref).max()
 
 
 def test_many_right_hand_sides_take_the_blocked_path_and_agree():
@@ -46,7 +47,8 @@ def test_many_right_hand_sides_take_the_blocked_path_and_agree():
     B = rng.normal(size=(free.size, 3 * BLOCKED_RHS + 5))
     X = statics.solve_free(B)
     ref = np.linalg.solve(K_ff, B)
-    assert np.abs(X - ref).max() <= 1e-9 * np.abs(ref).max()  # cond(K_ff) ~ 1e6: both solves carry ~1e-10
+    # cond(K_ff) ~ 1e6: both solves carry ~1e-10
+    assert np.abs(X - ref).max() <= 1e-9 * np.abs(ref).max()
     np.testing.assert_allclose(statics.solve_free(B[:, 7]), X[:, 7], rtol=1e-12, atol=0)
 
 

@@ -1,7 +1,6 @@
 """The bundled paper models: warren8 (Fig. 4), vgt4 and vgt4_reduced (Figs. 2 and 3)."""
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +9,7 @@ from vgtcore import SingularStructureError, Statics, load_model, model_from_dict
 from vgtcore.geometry import weighted_gram
 from vgtcore.reduced import ReducedPair
 from vgtcore.statics import free_modes
+
 from repo import MODELS
 
 ACTUATORS = ("a1", "a2", "a3", "a4")

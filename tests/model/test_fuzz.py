@@ -13,7 +13,6 @@ the repository.
 import json
 import math
 import tomllib
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -22,6 +21,7 @@ from hypothesis import strategies as st
 from placement.campaign import load_study, study_from_dict
 from vgtcli import main
 from vgtcore import VGTError, load_model
+
 from repo import ROOT
 
 MODEL_FILES = sorted((ROOT / "studies" / "models").glob("*.toml"))

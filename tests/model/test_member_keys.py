@@ -5,16 +5,23 @@ the key."""
 
 import copy
 import math
-from pathlib import Path
 
 import jsonschema
 import numpy as np
 import pytest
 
-from vgtcore import (ModelBuilder, ModelError, load_model, model_from_arrays, model_from_dict,
-                     model_schema, model_to_dict, write_model)
-from repo import MODELS
+from vgtcore import (
+    ModelBuilder,
+    ModelError,
+    load_model,
+    model_from_arrays,
+    model_from_dict,
+    model_schema,
+    model_to_dict,
+    write_model,
+)
 
+from repo import MODELS
 
 #: five rods of three areas: a 'chords' group, a 'diagonals' group
 BASE = {"name": "m", "dim": 2,

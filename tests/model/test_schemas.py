@@ -21,6 +21,7 @@ from placement.search.registry import METHODS
 from vgtcli import main
 from vgtcore import ModelError, model_from_dict, model_schema
 from vgtcore.model import files
+
 from repo import ROOT
 
 DOCS = ROOT / "docs"

@@ -2,7 +2,6 @@
 — never in a computation."""
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -12,6 +11,7 @@ from placement.campaign.runner import run_campaign
 from vgtcli import main
 from vgtcore import ModelError, Statics, load_model, model_from_dict, model_to_dict
 from vgtcore.model import SI, Units
+
 from repo import ROOT
 
 MAST = ROOT / "studies" / "models" / "mast6.toml"

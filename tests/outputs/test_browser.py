@@ -7,7 +7,6 @@ Needs Debian's ``chromium`` (``apt-get install chromium``); skipped without it. 
 """
 
 import os
-from pathlib import Path
 import shutil
 import time
 
@@ -15,8 +14,9 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from headless import Page, chromium
 from placement.campaign.runner import run_campaign
+
+from headless import Page, chromium
 from repo import ROOT
 
 MAST = ROOT / "studies" / "models" / "mast6.toml"

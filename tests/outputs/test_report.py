@@ -12,8 +12,8 @@ import pytest
 from placement.campaign.report import plots as report
 from placement.campaign.runner import run_campaign
 from vgtcli import main
-from repo import MODELS
 
+from repo import MODELS
 
 STUDY = """
 name = "tiny"

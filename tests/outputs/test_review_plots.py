@@ -109,6 +109,7 @@ def test_3d_truss_plot_has_the_four_views(mast_run):
 
 def test_vgt_report_view_draws_only_that_view(mast_run, monkeypatch, tmp_path):
     import shutil
+
     from vgtcli import main
     folder = tmp_path / "copy"
     shutil.copytree(mast_run[1], folder)

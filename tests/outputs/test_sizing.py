@@ -19,7 +19,8 @@ from placement.errors import ReportError
 from vgtcore import Statics, correct, model_to_dict
 from vgtcore.member_checks import member_checks
 from vgtexamples.models import warren
-from repo import MODELS, ROOT
+
+from repo import MODELS
 
 FIG7 = f"""
 name = "fig7_sizing"

@@ -2,7 +2,6 @@
 collide, the magnification, loads as arrows — and ``vgt plot``."""
 
 import itertools
-from pathlib import Path
 import re
 
 import numpy as np
@@ -13,6 +12,7 @@ from placement.campaign.report import truss_views as tv
 from placement.errors import ReportError
 from vgtcli import main
 from vgtcore import Statics, load_model
+
 from repo import ROOT
 
 MAST = ROOT / "studies" / "models" / "mast6.toml"

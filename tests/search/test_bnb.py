@@ -4,23 +4,23 @@ bound; lower_bound and gap in the campaign's tables and the CLI."""
 
 import itertools
 import json
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from vgtcore import load_model
-from vgtexamples.models import tower3d, vgt4_configurations, warren
-from vgtcli import main
 from placement.campaign.folder.outputs import Checkpoint
 from placement.campaign.runner import run_campaign
 from placement.errors import PlacementError
 from placement.search import Problem, build_scenarios, search
-from placement.search.lower_bounds import root_bound
 from placement.search.driver import drive, run
+from placement.search.lower_bounds import root_bound
 from placement.search.methods.bnb import BnbOptions, BranchAndBound
-from repo import MODELS, ROOT
+from vgtcli import main
+from vgtcore import load_model
+from vgtexamples.models import tower3d, vgt4_configurations, warren
+
+from repo import MODELS
 
 #: enumerated blocks (default), every rod pooled (the pool bound alone), and both together
 MODES = ({}, {"block_options": 1}, {"block_options": 8})
@@ -201,6 +201,7 @@ def test_a_subtree_task_started_after_the_round_s_deadline_processes_nothing(vgt
     """The time limit is one wall-clock deadline for every subtree task of a round: a task
     that a busy worker starts late gets what is left of it, not a clock of its own."""
     import time
+
     from placement.search.methods.bnb_tree import Tree
     o = BnbOptions()
     tree = Tree(Problem(vgt12, 3), o.block_options, o.node_batch, o.tol)

@@ -4,7 +4,6 @@ coupled blocks against the self-stresses of the truss."""
 
 import itertools
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,16 +11,24 @@ from scipy.linalg import null_space
 from scipy.optimize import linprog
 from scipy.sparse.csgraph import connected_components
 
+from placement.search import Problem, build_scenarios, search
+from placement.search.lower_bounds import (
+    LagrangianBound,
+    base_beta,
+    block_options,
+    coupling_blocks,
+    lagrange_weights,
+    relative_gap,
+    root_bound,
+    scenario_gains,
+    semidefinite_factor,
+    split_blocks,
+)
+from placement.search.scenarios import ScenarioSet
 from vgtcore import Statics, load_model, model_from_dict, model_to_dict
 from vgtexamples.models import tower3d, vgt4_configurations, warren
-from placement.search import Problem, build_scenarios, search
-from placement.search.lower_bounds import (LagrangianBound, base_beta, block_options,
-                                     coupling_blocks, lagrange_weights, relative_gap,
-                                     root_bound, scenario_gains, semidefinite_factor,
-                                     split_blocks)
-from placement.search.scenarios import ScenarioSet
-from repo import MODELS, ROOT
 
+from repo import MODELS, ROOT
 
 
 def random_set(rng, sizes, M=2, L=2, eps=1e-6) -> ScenarioSet:

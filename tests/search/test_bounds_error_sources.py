@@ -8,12 +8,9 @@ import itertools
 import numpy as np
 import pytest
 
-from vgtexamples.models import warren
-
 from placement.search import Problem, build_scenarios, search
 from placement.search.lower_bounds import PoolBound, root_bound, separable
-
-from vgtexamples.models import error_load_sets, with_errors
+from vgtexamples.models import error_load_sets, warren, with_errors
 
 
 def _random_scenarios():

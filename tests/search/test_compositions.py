@@ -15,14 +15,12 @@ import itertools
 
 import numpy as np
 import pytest
-
-from vgtcore import Statics
-from vgtcore.correction.direct import correct
+from test_limits_placement import configurations, limits_of, twin_truss
 
 from placement.search import Problem, build_scenarios, search
 from placement.search.lower_bounds import BoundedPoolBound, PoolBound, root_bound
-
-from test_limits_placement import configurations, limits_of, twin_truss
+from vgtcore import Statics
+from vgtcore.correction.direct import correct
 
 
 def residual_of(res, objective: str, before: bool = False) -> float:
@@ -184,8 +182,9 @@ def test_the_requirement_under_one_failure_is_met_after_any_failure():
 
 
 def test_a_study_may_ask_for_limits_and_the_residual_under_one_failure(tmp_path):
-    from placement.campaign import study_from_dict
     from pathlib import Path
+
+    from placement.campaign import study_from_dict
     model = Path(__file__).resolve().parents[1] / "studies" / "models" / "warren8.toml"
     s = study_from_dict({"model": str(model), "objective": "points", "robust": "one-failure",
                          "measure": "residual", "require": 1e-3,
@@ -195,8 +194,10 @@ def test_a_study_may_ask_for_limits_and_the_residual_under_one_failure(tmp_path)
 
 def test_vgt_search_with_limits_the_residual_and_a_requirement_under_one_failure(capsys):
     import json
-    from vgtcli import main
+
     from test_limits_placement import WARREN8
+
+    from vgtcli import main
     args = ["search", WARREN8, "--objective", "points", "--method", "exhaustive", "--measure",
             "residual", "--robust", "one-failure", "--max-force", "5e4", "--json", "--quiet"]
     assert main([*args, "-u", "3"]) == 0

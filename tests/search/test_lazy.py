@@ -4,28 +4,28 @@ the automatic switch when the dense Φ would not fit, and the methods that refus
 
 import pickle
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from placement.campaign.runner import run_campaign
+from placement.campaign.study.builder import build_study
+from placement.campaign.study.reader import load_study
+from placement.errors import PlacementError, StudyError
+from placement.search import Problem, lazy, scenarios, search
+from placement.search.objective.batched import Objective
+from placement.search.scenarios import (
+    ScenarioStorageWarning,
+    build_scenarios,
+    column_layout,
+    dense_bytes,
+)
+from vgtcli import main
+from vgtcore import load_model
 from vgtexamples.models import tower3d, warren, with_errors
 
-from placement.search import lazy, scenarios
-from placement.campaign.runner import run_campaign
-from vgtcli import main
-from placement.search.objective.batched import Objective
-from placement.errors import PlacementError
-from placement.search.scenarios import (ScenarioStorageWarning, build_scenarios,
-                                 column_layout, dense_bytes)
-from placement.search import Problem, search
-from placement.errors import StudyError
-from placement.campaign.study.reader import load_study
-from placement.campaign.study.builder import build_study
-from vgtcore import load_model
-from repo import MODELS, ROOT
-
+from repo import MODELS
 
 
 def placements(c, u, n, seed=0):
@@ -202,7 +202,8 @@ def test_a_lazy_campaign_writes_what_the_dense_one_writes(tmp_path, monkeypatch,
 def test_study_storage_faults_are_one_line(tmp_path, text, message):
     body = STUDY.replace("STORAGE", text)
     if "bnb" in text:
-        body = body.replace('methods = ["ga", "greedy+swap"]\n', "").replace("[ga]\npopulation = 16\ngenerations = 10\n", "")
+        body = body.replace('methods = ["ga", "greedy+swap"]\n', "")
+        body = body.replace("[ga]\npopulation = 16\ngenerations = 10\n", "")
     path = tmp_path / "bad.toml"
     path.write_text(body, encoding="utf-8")
     with pytest.raises(StudyError, match=message) as info:

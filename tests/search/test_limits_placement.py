@@ -13,13 +13,13 @@ import json
 import numpy as np
 import pytest
 
+from placement.search import Problem, build_scenarios, search
+from placement.search.requirement import smallest_u
 from vgtcli import main
 from vgtcore import Statics, load_model, model_from_dict, model_to_dict
 from vgtcore.correction.direct import correct
-from vgtexamples.models import warren
 from vgtcore.correction.limits import Limits
-from placement.search import Problem, build_scenarios, search
-from placement.search.requirement import smallest_u
+from vgtexamples.models import warren
 
 WARREN8 = "studies/models/warren8.toml"
 

@@ -1,20 +1,19 @@
 """Scenario precompute and the batched objective against the direct formulas (eqs 19-30)."""
 
 import pickle
-from pathlib import Path
 
 import numpy as np
 import pytest
-from vgtexamples.models import warren
 
+from placement.errors import PlacementError
+from placement.search.objective.batched import Objective, semidefinite_reduction
+from placement.search.scenarios import ScenarioSet, build_scenarios
 from vgtcore import Influence, QuadraticForm, Statics, load_model, model_from_dict
 from vgtcore.correction.direct import correct
 from vgtcore.errors import ModelError, SingularStructureError
-from placement.search.objective.batched import Objective, semidefinite_reduction
-from placement.errors import PlacementError
-from placement.search.scenarios import ScenarioSet, build_scenarios
-from repo import MODELS
+from vgtexamples.models import warren
 
+from repo import MODELS
 
 
 def shaken(model, n, scale=0.01, seed=0):
@@ -231,9 +230,8 @@ def test_bad_scenario_requests():
 
 
 def test_load_combinations_are_the_weighted_sums_of_their_cases():
-    from vgtexamples.models import warren
-
     from placement.search.scenarios import build_scenarios
+    from vgtexamples.models import warren
 
     model = warren(bays=4)
     combo = build_scenarios(model, loads={"mix": {"F1": 2.0, "F2": -0.5}}, n_jobs=1)
@@ -246,11 +244,10 @@ def test_load_combinations_are_the_weighted_sums_of_their_cases():
 
 
 def test_a_dense_scenario_set_too_large_for_memory_is_refused_before_any_work(monkeypatch):
-    from vgtexamples.models import warren
-
-    from placement.search import scenarios
     from placement.errors import PlacementError
+    from placement.search import scenarios
     from placement.search.scenarios import build_scenarios
+    from vgtexamples.models import warren
 
     model = warren(bays=4)
     c = model.n_rods
@@ -267,10 +264,9 @@ def test_a_dense_scenario_set_too_large_for_memory_is_refused_before_any_work(mo
 def test_drop_one_equals_evaluating_each_smaller_set():
     """The Schur-complement shortcut against the batched evaluation of every S without one
     link; dependent links (a singular Φ_SS) fall back to that evaluation."""
-    from vgtexamples.models import tower3d, warren
-
     from placement.search.methods.local import without_each
     from placement.search.scenarios import build_scenarios
+    from vgtexamples.models import tower3d, warren
 
     model = tower3d(levels=5)
     rng = np.random.default_rng(2)

@@ -11,11 +11,10 @@ import itertools
 import numpy as np
 import pytest
 
-from vgtcore import Statics, correct
-from vgtexamples.models import tower3d, warren
-
 from placement.errors import PlacementError
 from placement.search import Problem, build_scenarios, search
+from vgtcore import Statics, correct
+from vgtexamples.models import tower3d, warren
 
 objective_module = importlib.import_module("placement.search.objective.batched")
 

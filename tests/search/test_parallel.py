@@ -1,20 +1,19 @@
 """Results never depend on n_jobs or on the joblib backend (loky, threading, dask)."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
-from vgtexamples.models import warren
 
 from placement import parallel
 from placement.campaign.runner import run_campaign
 from placement.campaign.study.reader import load_study
 from placement.errors import PlacementError, StudyError
-from vgtcli import main
-from placement.search.scenarios import build_scenarios
 from placement.search import Problem, search
-from repo import MODELS
+from placement.search.scenarios import build_scenarios
+from vgtcli import main
+from vgtexamples.models import warren
 
+from repo import MODELS
 
 
 def configurations(model, n=4, seed=0):

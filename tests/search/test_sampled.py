@@ -14,19 +14,17 @@ import itertools
 
 import numpy as np
 import pytest
-
-from vgtcore import Statics
-from vgtcore.correction.limits import Limits
-from vgtcore.correction.random_errors import expected_correction, monte_carlo
-from vgtexamples.models import error_load_sets, warren, with_errors
+from test_random_errors import direct_monte_carlo
 
 from placement.search import Problem, build_scenarios, search
 from placement.search.lower_bounds import BoundedPoolBound, root_bound
 from placement.search.objective import sampled
 from placement.search.objective.batched import KERNEL
 from placement.search.realizations import MonteCarlo
-
-from test_random_errors import direct_monte_carlo
+from vgtcore import Statics
+from vgtcore.correction.limits import Limits
+from vgtcore.correction.random_errors import expected_correction, monte_carlo
+from vgtexamples.models import error_load_sets, warren, with_errors
 
 
 def errors_model():
@@ -151,7 +149,7 @@ def test_one_failure_with_limits_and_random_sets_is_the_worst_estimate_of_the_dr
     assert ev.lost[0] == np.argmax(per.max(axis=1))
     rest = [sc.candidates[j] for j in drops[ev.lost[0]]]
     se = sampled.failure_errors(robust, X, ev.lost, KERNEL)[0][0]
-    for l, (name, spec) in enumerate(error_load_sets(model).items()):
+    for l, (_name, spec) in enumerate(error_load_sets(model).items()):
         if not sc.error_columns[l]:
             continue
         mc = monte_carlo(Statics(model), spec, rest, samples=6000, seed=l, limits=limits)
@@ -160,6 +158,7 @@ def test_one_failure_with_limits_and_random_sets_is_the_worst_estimate_of_the_dr
 
 def test_a_set_with_limits_needs_the_gram_of_its_columns():
     from dataclasses import replace
+
     from placement.errors import PlacementError
     model = errors_model()
     sc = scenarios(model, Limits.of(model, max_force=3e3))

@@ -2,21 +2,26 @@
 
 import math
 from itertools import combinations
-from pathlib import Path
 
 import numpy as np
 import pytest
-from vgtexamples.models import vgt4_configurations, warren
 
-from vgtcore import load_model
+from placement.errors import PlacementError
+from placement.search import METHODS, Problem, search
+from placement.search.driver import WorstScenario, drive, run
 from placement.search.lower_bounds import PoolBound
 from placement.search.methods.bnb_tree import weakest_pool_order
-from placement.search.driver import WorstScenario, drive, run
-from placement.search.methods.ga import (GAOptions, GAState, GeneticSearch, evaluation_budget,
-                                          screening_order)
-from placement.errors import PlacementError
+from placement.search.methods.ga import (
+    GAOptions,
+    GAState,
+    GeneticSearch,
+    evaluation_budget,
+    screening_order,
+)
 from placement.search.scenarios import build_scenarios
-from placement.search import METHODS, Problem, search
+from vgtcore import load_model
+from vgtexamples.models import vgt4_configurations, warren
+
 from repo import MODELS
 
 SMALL_GA = dict(population=40, generations=80, stall=30)

@@ -3,17 +3,22 @@ box per actuator) and over a trajectory's parameter, checked by their defining p
 and the study keys that ask for them."""
 
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from placement.campaign.study.designs import (ActuatorBox, box_settings, chain, snake,
-                                        trajectory_points, unit_design)
+from placement.campaign.study.designs import (
+    ActuatorBox,
+    box_settings,
+    chain,
+    snake,
+    trajectory_points,
+    unit_design,
+)
 from placement.campaign.study.reader import load_study
 from placement.errors import StudyError
-from repo import MODELS
 
+from repo import MODELS
 
 
 def write(tmp_path, text, name="s.toml"):
@@ -172,6 +177,7 @@ def test_bad_refine_keys_are_refused(tmp_path, head, configurations, expected):
 
 def test_a_campaign_on_a_sampled_trajectory_solves_targets_on_its_polyline(tmp_path):
     import pandas as pd
+
     from placement.campaign.runner import run_campaign
     corners = [[2.75, 2.1], [2.6, 2.25], [2.45, 2.3]]
     text = (f'model = "{(MODELS / "fig7.toml").as_posix()}"\nmethods = ["greedy"]\n'

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from placement.campaign.folder import outputs
-from placement.errors import StudyError
 from placement.campaign.study.reader import load_study
+from placement.errors import StudyError
 from vgtcore import VGTError, load_model
-from repo import MODELS
 
+from repo import MODELS
 
 
 def write(tmp_path, text, name="s.toml"):

@@ -4,18 +4,33 @@ against the CSV files, and the sweep's identities."""
 
 import json
 import tempfile
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from placement import (StudyError, build_study, load_study, run_campaign, run_study, sweep,
-                       with_keys, write_study)
+from placement import (
+    StudyError,
+    build_study,
+    load_study,
+    run_campaign,
+    run_study,
+    sweep,
+    with_keys,
+    write_study,
+)
 from placement.campaign import study_from_dict
-from vgtcore import (ModelBuilder, ModelError, Statics, load_model, model_from_dict,
-                     model_to_dict, write_model)
-from repo import MODELS, ROOT
+from vgtcore import (
+    ModelBuilder,
+    ModelError,
+    Statics,
+    load_model,
+    model_from_dict,
+    model_to_dict,
+    write_model,
+)
+
+from repo import MODELS
 
 WARREN = MODELS / "warren8.toml"
 
@@ -159,9 +174,10 @@ def test_sweep_identities():
 
     frame = sweep(make, {"scale": [0.5, 1.0, 3.0]})
     assert len(frame) == 6 and list(frame.columns[:2]) == ["scale", "u"]
-    for u, part in frame.groupby("u"):
+    for _u, part in frame.groupby("u"):
         np.testing.assert_allclose(part["objective"], part["objective"].iloc[0], rtol=1e-10)
     from itertools import combinations
+
     from vgtcore import correct
     model = make(1.0).model
     statics = Statics(model)

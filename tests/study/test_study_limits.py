@@ -4,7 +4,6 @@ writes with them, and that a study without them writes what it wrote before they
 import io
 import json
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -15,6 +14,7 @@ from placement.campaign.report.plots import u_figure
 from placement.campaign.report.results_folder import Tables
 from placement.campaign.report.truss_views import structure_figure
 from placement.errors import StudyError
+
 from repo import MODELS, ROOT
 
 LIMITED = f"""
@@ -187,9 +187,9 @@ def test_a_bundled_study_without_limits_writes_what_it_wrote_before(tmp_path):
 @pytest.mark.parametrize("extra", [{"limits": {"max_force": 1e3}},
                                    {"measure": "residual", "require": 1e-4}])
 def test_refinement_takes_limits_and_the_residual_measure(extra):
-    """Refinement maximizes the value the search minimizes (tests/workspace/test_refine_compositions.py
-    checks the numbers): a study that asks for it with limits or the residual measure is
-    read, not refused."""
+    """Refinement maximizes the value the search minimizes
+    (tests/workspace/test_refine_compositions.py checks the numbers): a study that asks for it with
+    limits or the residual measure is read, not refused."""
     path = ROOT / "studies" / "tilting_mast.toml"
     data = tomllib.loads(path.read_text(encoding="utf-8"))
     assert "refine" in data

@@ -31,6 +31,7 @@ from vgtcore.correction.direct import influence_matrix
 from vgtcore.initial_strain import equivalent_forces
 from vgtcore.position import solve_direct
 from vgtexamples.models import tilting_mast, with_errors
+
 from repo import ROOT
 
 MODEL = ROOT / "studies" / "models" / "tilting_mast.json"
@@ -151,7 +152,7 @@ def test_the_table_is_the_exact_correction_at_every_configuration(grids):
     for name, block in rows.groupby("configuration", sort=False):
         x = coords[coords["configuration"] == name][["x", "y"]].to_numpy()
         conf = model.with_coords(x)
-        for i, a in enumerate(("a1", "a2")):        # the setting is the configuration's
+        for a in ("a1", "a2"):        # the setting is the configuration's
             assert conf.lengths[conf.rod_index(a)] == pytest.approx(
                 block[f"length_{a}_m"].iloc[0], abs=1e-9)
         statics = Statics(conf)
@@ -364,7 +365,8 @@ def test_bad_compensation_keys_are_refused_in_one_line(tmp_path):
         ({"compensation": {"check": 0}}, "compensation.check: expected an integer >= 1"),
         ({"compensation": {"interpolant": "spline"}}, "compensation.interpolant: expected one of"),
         ({"compensation": 3}, "compensation: expected a table"),
-        ({"configurations": None}, "no actuator box to interpolate the strokes over: the configurations are the model's own geometry"),
+        ({"configurations": None}, "no actuator box to interpolate the strokes over: the "
+                                   "configurations are the model's own geometry"),
         ({"configurations": {"sequence": [{"a1": 1.2}, {"a1": 1.25}]}},
          "the configurations are a sequence of settings"),
         ({"configurations": {"grid": {"a1": [1.2], "a2": [1.0]}}},

@@ -18,15 +18,16 @@ import pandas as pd
 import pytest
 
 import placement.campaign.phases.refine as refine_module
+from placement.campaign.phases.workspace import INTACT, maximize
 from placement.campaign.runner import run_campaign
 from placement.campaign.study.reader import load_study
-from placement.campaign.phases.workspace import INTACT, maximize
 from vgtcli import main
 from vgtcore import Influence, Statics
 from vgtcore.errors import ConvergenceError, SingularStructureError
-from vgtexamples.models import tilting_mast
 from vgtcore.model import load_model, model_to_dict
 from vgtcore.position import solve_direct
+from vgtexamples.models import tilting_mast
+
 from repo import ROOT
 
 STUDY = ROOT / "studies" / "tilting_mast.toml"

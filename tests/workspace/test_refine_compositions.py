@@ -1,17 +1,16 @@
 """Refinement maximizes exactly the value the search minimizes, in every combination the
 search has: the worst single link failure (``robust = "one-failure"``), force limits (the
 bounded correction), the residual measure with a requirement, a random load set (the pooled
-ratio of expectations), and a random set under one-failure. On the tilting mast, over a box sampled by four Sobol' points (the
-worst configuration of each sampled choice lies between them, at a corner of the box), every
-number refinement reports is checked against the value computed directly: the direct
-position problem at the point, then ``vgtcore.correct`` link set by link set (each link
+ratio of expectations), and a random set under one-failure. On the tilting mast, over a box sampled
+by four Sobol' points (the worst configuration of each sampled choice lies between them, at a corner
+of the box), every number refinement reports is checked against the value computed directly: the
+direct position problem at the point, then ``vgtcore.correct`` link set by link set (each link
 dropped and the correction solved again for one-failure, the bounded correction with the
 limits, its energy after for the residual) or ``expected_correction`` for the random set —
 on a dense grid of the box plus a local maximization from its worst point."""
 
 import json
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -23,6 +22,7 @@ from placement.campaign.runner import run_campaign
 from placement.campaign.study.reader import study_from_dict
 from vgtcore import Statics, correct, solve_direct
 from vgtcore.correction.random_errors import expected_correction
+
 from repo import ROOT
 
 STUDY = ROOT / "studies" / "tilting_mast.toml"

@@ -18,6 +18,7 @@
 * :mod:`~vgtcore.correction.bounded` — the correction within those bounds: a batched box QP.
 
 May import :mod:`vgtcore.errors`, :mod:`vgtcore.geometry` and :mod:`vgtcore.initial_strain`;
-never :mod:`vgtcore.model`, :mod:`vgtcore.statics` or anything above vgtcore. The public names are exported by
+never :mod:`vgtcore.model`, :mod:`vgtcore.statics` or anything above vgtcore. The public names are
+exported by
 :mod:`vgtcore` itself (``from vgtcore import correct, Influence``).
 """

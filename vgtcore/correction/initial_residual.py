@@ -34,7 +34,7 @@ def load_set_vector(model, name: str, cases: dict) -> np.ndarray:
     mean load of a set with random cases, :mod:`vgtcore.correction.load_columns`), refused when the
     cases cancel (module docstring), a random part has no variance and the rest is zero, or
     neither the load nor its errors reach a free DOF."""
-    from .load_columns import load_columns          # a cycle at import time otherwise
+    from .load_columns import load_columns  # a cycle at import time otherwise
 
     cols = load_columns(model, cases)
     F = cols.mean

@@ -35,9 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
+from ..errors import ModelError, NothingToCorrect
 from .bounded import box_qp
 from .components import build_components, local_rod_vectors
-from ..errors import ModelError, NothingToCorrect
 from .initial_residual import ROUNDOFF
 
 #: a link whose unit stroke moves the precision points by less than this (m per m) does not

@@ -4,7 +4,8 @@ An active link j delivers the correcting force ``f_j`` of eq 25 (N, extension po
 changing its free length by the stroke ``e_j = f_j / k_j``, ``k_j = E_j A_j / l_j`` at the
 configuration at hand (eq 31). A catalogue actuator has a rated force and a stroke, so ::
 
-    |f_j| ≤ max_force_j   and   |e_j| ≤ max_stroke_j   ⇔   |f_j| ≤ b_j = min(max_force_j, k_j · max_stroke_j),
+    |f_j| ≤ max_force_j   and   |e_j| ≤ max_stroke_j   ⇔   |f_j| ≤ b_j = min(max_force_j, k_j ·
+    max_stroke_j),
 
 one bound on the force per link and configuration (the stroke limit is worth more force on
 a stiffer, shorter link). A limit that is not given is +inf; with no limit at all the
@@ -39,7 +40,7 @@ class Limits:
     max_stroke: np.ndarray
 
     @classmethod
-    def of(cls, model, max_force=None, max_stroke=None, rods=None) -> "Limits":
+    def of(cls, model, max_force=None, max_stroke=None, rods=None) -> Limits:
         """The limits of ``model``'s rods: the model's own (its rods, its ``[defaults]``),
         then ``max_force`` / ``max_stroke`` for every rod (a positive number replaces the
         model's value of that limit), then ``rods`` = ``{rod id: {"max_force": F,

@@ -20,8 +20,9 @@ With force or stroke limits (:mod:`vgtcore.correction.limits`) each realization'
 is a box QP (:mod:`vgtcore.correction.bounded`): ``v(z)`` is no longer quadratic in z, and
 ``E[v]`` has no closed form. :func:`monte_carlo` with ``limits`` then corrects every sampled
 realization with the bounded forces, and its ratio of the sample means, with its standard
-error, is the estimate; :func:`expected_correction` stays the unbounded closed form. :func:`principal_columns` compresses a random case's error
-columns to as many as the measure can see, exactly.
+error, is the estimate; :func:`expected_correction` stays the unbounded closed form.
+:func:`principal_columns` compresses a random case's error columns to as many as the measure can
+see, exactly.
 """
 
 from __future__ import annotations
@@ -31,10 +32,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as la
 
-from .direct import influence_matrix
 from ..errors import ModelError
-from .influence import Influence
 from ..initial_strain import equivalent_forces
+from .direct import influence_matrix
+from .influence import Influence
 from .kinds import ObjectiveKind, objective_kind
 from .limits import Limits
 from .load_columns import load_columns
@@ -231,9 +232,9 @@ def _links(model, links) -> np.ndarray:
 def correct_fields(statics, D: np.ndarray, S: np.ndarray, objective: str | ObjectiveKind,
                    bound=None):
     """(V (n,), v (n,), f (u, n)) of n displacement fields D (N, n) corrected by the links of
-    model rod indices S: the direct formulas of eqs 19-30 (as :func:`vgtcore.correction.direct.correct`
-    has them), every field at once (U, A and the least-squares problem shared), by the
-    objective kind (or its name) ``objective``
+    model rod indices S: the direct formulas of eqs 19-30 (as
+    :func:`vgtcore.correction.direct.correct` has them), every field at once (U, A and the
+    least-squares problem shared), by the objective kind (or its name) ``objective``
     (:meth:`~vgtcore.correction.kinds.ObjectiveKind.correct_fields`); ``bound`` (u,): the
     link force bounds (the bounded correction of each field), None: unbounded."""
     kind = objective_kind(objective)

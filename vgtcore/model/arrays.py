@@ -12,7 +12,7 @@ from .units import SI
 
 def model_from_arrays(coords, rod_nodes, E, A, *, fixed=None, loads=None, kind=None,
                       component=None, stiffness=1.0, density=0.0, alpha=None, fy=None,
-                      I=None, radius=None, buckling_k=None, node_ids=None,  # noqa: E741
+                      I=None, radius=None, buckling_k=None, node_ids=None,
                       rod_ids=None, name="generated", source=None, units=SI) -> Model:
     """Build a validated :class:`Model` straight from arrays (generated models, no file).
 

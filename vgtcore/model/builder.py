@@ -49,7 +49,7 @@ class ModelBuilder:
     def _fail(self, message: str):
         raise ModelError(f"{self.name}: {message}")
 
-    def add_node(self, node_id: str, *coords) -> "ModelBuilder":
+    def add_node(self, node_id: str, *coords) -> ModelBuilder:
         """Node ``node_id`` at ``coords`` (m): ``add_node("A", 0.0, 1.0)`` or
         ``add_node("A", [0.0, 1.0])``."""
         if len(coords) == 1 and not isinstance(coords[0], (int, float)):
@@ -60,7 +60,7 @@ class ModelBuilder:
         return self
 
     def add_rod(self, rod_id: str, node_a: str, node_b: str, kind: str = "rod",
-                **properties) -> "ModelBuilder":
+                **properties) -> ModelBuilder:
         """Rod ``rod_id`` from ``node_a`` to ``node_b``; ``kind`` ``"rod"``, ``"actuator"`` or
         ``"spring"``; ``properties``: any of ``E``, ``A``, ``stiffness``, ``component``,
         ``density``, ``min_length``, ``max_length``, ``max_force``, ``max_stroke``, ``fy``,
@@ -70,7 +70,7 @@ class ModelBuilder:
         self._data["rods"].append(rod)
         return self
 
-    def support(self, node_id: str, directions="xy") -> "ModelBuilder":
+    def support(self, node_id: str, directions="xy") -> ModelBuilder:
         """Support ``node_id`` in ``directions``: a string of letters (``"xy"``) or a list."""
         letters = list(directions)
         self._data["supports"].setdefault(node_id, [])
@@ -79,7 +79,7 @@ class ModelBuilder:
                 self._data["supports"][node_id].append(d)
         return self
 
-    def load_case(self, name: str, forces: dict | None = None, gravity=None) -> "ModelBuilder":
+    def load_case(self, name: str, forces: dict | None = None, gravity=None) -> ModelBuilder:
         """Load case ``name``: nodal ``forces`` ``{node: [Fx, Fy(, Fz)]}`` (N) and/or a
         ``gravity`` vector (m/s²) for the self-weight."""
         case = {"name": name, "forces": {n: [_number(x) for x in f]
@@ -89,7 +89,7 @@ class ModelBuilder:
         self._data["loads"].append(case)
         return self
 
-    def precision_point(self, node_id: str, dofs=None, weight: float = 1.0) -> "ModelBuilder":
+    def precision_point(self, node_id: str, dofs=None, weight: float = 1.0) -> ModelBuilder:
         """A precision point at ``node_id`` (eqs 28-29): its corrected directions ``dofs``
         (default: all of the model's) and its weight ξ."""
         point = {"node": node_id, "weight": _number(weight)}

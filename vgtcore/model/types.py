@@ -113,9 +113,10 @@ class Model:
     ``groups``: named sets of rods, ``{name: rod indices}``, usable wherever a list of rods
     is (:meth:`rod_selection`).
     ``fixed`` (n_nodes, dim) marks supported directions. ``max_force`` (N, a bound on the
-    link force ``|f|`` of eq 25) and ``max_stroke`` (m, a bound on ``|e|``, e = f l / (E A)) per rod,
-    NaN where a rod has no limit, None when the model gives none (:mod:`vgtcore.correction.limits`).
-    The member data of the sign-off checks (:mod:`vgtcore.member_checks`,
+    link force ``|f|`` of eq 25) and ``max_stroke`` (m, a bound on ``|e|``, e = f l / (E A)) per
+    rod, NaN where a rod has no limit, None when the model gives none
+    (:mod:`vgtcore.correction.limits`). The member data of the sign-off checks
+    (:mod:`vgtcore.member_checks`,
     :mod:`vgtcore.model.members`), per rod, None when the model gives none: ``fy`` the yield
     stress (force/length², NaN: not given), ``I`` the second moment of area (length⁴, NaN:
     not given; a ``radius`` r of gyration gives ``I = A r²``), ``buckling_k`` the
@@ -147,7 +148,7 @@ class Model:
     max_force: np.ndarray | None = None
     max_stroke: np.ndarray | None = None
     fy: np.ndarray | None = None
-    I: np.ndarray | None = None  # noqa: E741 (the second moment of area, as E and A are named)
+    I: np.ndarray | None = None
     buckling_k: np.ndarray | None = None
 
     @cached_property
@@ -254,7 +255,8 @@ class Model:
     def load_vector(self, name: str) -> np.ndarray:
         """Full nodal force vector (length N) of a load case: forces, self-weight and the
         equivalent forces of its initial strains (:mod:`vgtcore.initial_strain`). A random
-        case has no single load (:func:`vgtcore.correction.load_columns.load_columns` gives its columns)."""
+        case has no single load (:func:`vgtcore.correction.load_columns.load_columns` gives its
+        columns)."""
         case = self.load_case(name)
         if case.random:
             raise ModelError(f"{self.source}: load case {name!r} is random: it has no single "
@@ -296,7 +298,7 @@ class Model:
                 weights.append(p.weight)
         return np.array(dofs, dtype=np.intp), np.array(weights, dtype=float)
 
-    def with_coords(self, coords) -> "Model":
+    def with_coords(self, coords) -> Model:
         """The same truss at another configuration (node coordinates (n_nodes, dim))."""
         coords = np.array(coords, dtype=float)
         if coords.shape != self.coords.shape or not np.all(np.isfinite(coords)):

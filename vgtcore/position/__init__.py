@@ -28,8 +28,15 @@ and the index maps are done once per sequence, and a position that is singular s
 singular Newton matrix at that step.
 """
 
-from .direct import (ACCEL_LIMIT, NEWTON_RANGE, ROUND_OFF, STEP_CAP, DirectProblem,
-                     solve_direct, solve_direct_sequence)
+from .direct import (
+                     ACCEL_LIMIT,
+                     NEWTON_RANGE,
+                     ROUND_OFF,
+                     STEP_CAP,
+                     DirectProblem,
+                     solve_direct,
+                     solve_direct_sequence,
+)
 from .inverse import RANK_TOL, solve_inverse, solve_inverse_sequence
 from .mirror import mirrored_components
 from .results import RESULT_KEYS, InverseResult, PositionResult, SequenceResult

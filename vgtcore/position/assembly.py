@@ -84,8 +84,8 @@ def local_terms(X: np.ndarray, rod_nodes: np.ndarray):
     return l, h, h[:, :, None] * h[:, None, :]
 
 
-def rod_weights(l, springs, s, D, cons=np.zeros(0, dtype=np.intp),
-                lam=np.zeros(0)):
+def rod_weights(l, springs, s, D, cons=np.zeros(0, dtype=np.intp),  # noqa: B008 (read only)
+                lam=np.zeros(0)):  # noqa: B008
     """Per rod (force, w_g, w_t) of ``Λ = ½ Σ s (d − D)² + Σ λ (l − L)`` (d = l at springs):
     gradient ``Σ force_i h_i`` (eqs 53, 63), Hessian ``Σ w_g ḡ_i + w_t t̄_i`` (eqs 59, 77).
 

@@ -34,7 +34,8 @@ class Mirror:
         node, group = pairs.T
         centroid = np.zeros((len(names), dim))
         np.add.at(centroid, group, X0[node])
-        P = X0[node] - (centroid / np.maximum(np.bincount(group, minlength=len(names)), 1)[:, None])[group]
+        counts = np.maximum(np.bincount(group, minlength=len(names)), 1)
+        P = X0[node] - (centroid / counts[:, None])[group]
         spread = np.zeros((len(names), dim, dim))
         np.add.at(spread, group, P[:, :, None] * P[:, None, :])
         size = np.einsum("kii->k", spread) ** dim

@@ -54,7 +54,7 @@ class FolderLock:
         self.fd: int | None = None
         self.stale: dict | None = None           # the holder of a lock file left behind
 
-    def __enter__(self) -> "FolderLock":
+    def __enter__(self) -> FolderLock:
         self.acquire()
         return self
 
@@ -76,7 +76,8 @@ class FolderLock:
             except OSError as exc:        # a filesystem without locks: say so, run unlocked
                 os.close(fd)
                 warnings.warn(FolderLockWarning(f"{self.folder}: cannot lock the output folder "
-                                               f"({exc.strerror}): runs on it are not kept apart"))
+                                               f"({exc.strerror}): runs on it are not kept apart"),
+                              stacklevel=2)
                 return
             if self._same_file(fd):
                 break
@@ -93,7 +94,8 @@ class FolderLock:
         killed (its lock file was left behind)."""
         if self.stale:
             warnings.warn(FolderLockWarning(f"{self.folder}: took over the lock of a run that "
-                                            f"is no longer running ({_describe(self.stale)})"))
+                                            f"is no longer running ({_describe(self.stale)})"),
+                          stacklevel=2)
 
     def _same_file(self, fd: int) -> bool:
         try:

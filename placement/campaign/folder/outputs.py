@@ -43,8 +43,6 @@ from pathlib import Path
 
 import numpy as np
 
-
-
 from placement.campaign.folder.lock import FolderLock
 from placement.errors import CheckpointError, OutputError
 

@@ -21,13 +21,13 @@ a campaign, after its search (and refinement), computes for the best placement o
    ``SeedSequence([seed, 3])``, the design's seed being ``seed``; chained from the point
    nearest the model's own lengths and solved in chunks of :data:`CHECK_CHUNK`, each a
    warm-started chain, so the answers do not depend on n_jobs): at every point the
-   configuration is solved (the direct problem, :class:`~placement.campaign.phases.workspace.Workspace`),
-   and per u and load set the exact correction is computed beside the state of the
-   interpolated strokes (:func:`vgtcore.correction.applied.apply_strokes`: the strokes as free
-   elongations, its residual in the objective kind's terms). Reported per u: the worst and
-   mean of ``β_interpolated − β_exact`` and of ``|e_interpolated − e_exact|``. A point that
-   cannot be assembled (out of reach, a singular position) or has nothing to correct is
-   skipped and counted.
+   configuration is solved (the direct problem,
+   :class:`~placement.campaign.phases.workspace.Workspace`), and per u and load set the exact
+   correction is computed beside the state of the interpolated strokes
+   (:func:`vgtcore.correction.applied.apply_strokes`: the strokes as free elongations, its residual
+   in the objective kind's terms). Reported per u: the worst and mean of ``β_interpolated −
+   β_exact`` and of ``|e_interpolated − e_exact|``. A point that cannot be assembled (out of reach,
+   a singular position) or has nothing to correct is skipped and counted.
 
 Both steps are checkpointed per chunk (``compensation_<k>.npz``,
 ``compensation_check_<k>.npz``), so ``--resume`` ends with the same numbers.
@@ -40,21 +40,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vgtcore.correction.applied import apply_strokes
-from vgtcore.correction.direct import correct
-from vgtcore.errors import NothingToCorrect, SingularStructureError
-from vgtcore.member_checks import member_checks
-from vgtcore.statics import Statics
-
 from placement import parallel
-from placement.errors import PlacementError
 from placement.campaign.phases.configurations import SOLVED, SolvedConfigurations
 from placement.campaign.phases.interpolant import GRID_KINDS, StrokeInterpolant, resolve
 from placement.campaign.phases.workspace import Unusable, Workspace
 from placement.campaign.study.compensation import grid_levels, random_load_sets
 from placement.campaign.study.designs import chain, unit_design
 from placement.campaign.study.types import Study
+from placement.errors import PlacementError
 from placement.search import SearchResult
+from vgtcore.correction.applied import apply_strokes
+from vgtcore.correction.direct import correct
+from vgtcore.errors import NothingToCorrect, SingularStructureError
+from vgtcore.member_checks import member_checks
+from vgtcore.statics import Statics
 
 #: configurations per chunk of the table, check points per chunk of the check (fixed, so
 #: that a run resumed with another n_jobs finds the same chunks and the same chains)
@@ -110,9 +109,9 @@ def compensate(study: Study, configs: SolvedConfigurations, results: list[Search
     best = _best(results)
     fixed = [ls for ls in study.loads if ls.name not in random_load_sets(study.loads,
                                                                          study.model)]
-    left_out = {name: "random: its errors have zero mean, so its strokes are random too "
-                      "(random_errors.csv gives their standard deviations)"
-                for name in random_load_sets(study.loads, study.model)}
+    left_out = dict.fromkeys(random_load_sets(study.loads, study.model),
+                             "random: its errors have zero mean, so its strokes are random too "
+                             "(random_errors.csv gives their standard deviations)")
     names, sources, lengths = _settings(study, configs)
     design = [k for k, s in enumerate(sources) if s == "direct"]
     kind = resolve(study.compensation.interpolant, grid_levels(study.configurations) is not None,

@@ -21,16 +21,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from placement.campaign.folder.outputs import plain
+from placement.campaign.study.types import Study
+from placement.errors import UnreachableError
 from vgtcore.errors import SingularStructureError
 from vgtcore.model import DIRECTIONS
 from vgtcore.position import solve_direct_sequence, solve_inverse_sequence
 from vgtcore.position.results import failure_reason
 from vgtcore.reduced import ReducedPair
 from vgtcore.statics import Statics
-
-from placement.errors import UnreachableError
-from placement.campaign.study.types import Study
-from placement.campaign.folder.outputs import plain
 
 #: ``status`` of a configuration in the table
 SOLVED, UNREACHABLE = "ok", "unreachable"

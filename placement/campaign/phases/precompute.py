@@ -22,9 +22,13 @@ from placement.campaign.phases.configurations import SolvedConfigurations
 from placement.campaign.study.types import Study
 from placement.search.lazy import LazyPhi
 from placement.search.realizations import MonteCarlo
-from placement.search.scenarios import (ScenarioSet, ScenarioStorageWarning, build_scenarios,
-                                        candidate_bounds, column_layout)
-
+from placement.search.scenarios import (
+    ScenarioSet,
+    ScenarioStorageWarning,
+    build_scenarios,
+    candidate_bounds,
+    column_layout,
+)
 
 #: configurations per precompute chunk (one checkpoint file each; fixed, so that a run
 #: resumed with another n_jobs finds the same chunks)

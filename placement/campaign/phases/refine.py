@@ -49,14 +49,19 @@ import numpy as np
 import pandas as pd
 
 from placement import parallel
-from placement.campaign.phases.configurations import SOLVED, SolvedConfigurations, typed
-from placement.campaign.study.designs import chain, unit_design
 from placement.campaign.folder.outputs import plain
+from placement.campaign.phases.configurations import SOLVED, SolvedConfigurations, typed
 from placement.campaign.phases.precompute import joined, precompute
 from placement.campaign.phases.searches import reevaluated, run_searches
+from placement.campaign.phases.workspace import (
+    INTACT,
+    evaluate_points,
+    maximize,
+    per_load,
+    value_pieces,
+)
+from placement.campaign.study.designs import chain, unit_design
 from placement.campaign.study.types import Study
-from placement.campaign.phases.workspace import (INTACT, evaluate_points, maximize, per_load,
-                                                  value_pieces)
 from placement.search import Problem, ScenarioSet, SearchResult
 
 #: found points closer than this (unit coordinates, max-norm) are one configuration

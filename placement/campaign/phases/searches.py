@@ -20,14 +20,13 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from placement.campaign.study.types import STUDY_HINT, Study
 from placement.campaign.folder.outputs import plain
+from placement.campaign.study.types import STUDY_HINT, Study
 from placement.search import Problem, SearchResult, WorstScenario
 from placement.search.driver import run
 from placement.search.registry import RANDOM_METHODS, method_class, method_options
 from placement.search.result import make_result
 from placement.search.scenarios import ScenarioSet
-
 
 #: steps between two checkpoints of a run (the study's ``<method>.checkpoint_every`` overrides)
 CHECKPOINT_EVERY = 5

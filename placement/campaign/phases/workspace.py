@@ -58,14 +58,13 @@ from dataclasses import replace
 import numpy as np
 from scipy.optimize import minimize
 
+from placement.campaign.phases.precompute import monte_carlo_sample
+from placement.parallel import one_blas_thread
+from placement.search.objective.batched import Objective
+from placement.search.scenarios import ScenarioSet, build_scenarios
 from vgtcore.errors import ConvergenceError, SingularStructureError
 from vgtcore.position import DirectProblem
 from vgtcore.reduced import ReducedPair
-
-from placement.campaign.phases.precompute import monte_carlo_sample
-from placement.search.objective.batched import Objective
-from placement.parallel import one_blas_thread
-from placement.search.scenarios import ScenarioSet, build_scenarios
 
 #: finite-difference step in unit coordinates of the box
 STEP = 1e-4
@@ -202,7 +201,7 @@ def per_load(measure: np.ndarray, beta: np.ndarray, robust: str):
     piece over the lost links (the first on ties), β there and the index of its lost link
     among the placement's (:data:`INTACT` when no link is lost)."""
     k = measure.argmax(axis=-2)
-    pick = lambda a: np.take_along_axis(a, k[..., None, :], axis=-2)[..., 0, :]
+    pick = lambda a: np.take_along_axis(a, k[..., None, :], axis=-2)[..., 0, :]  # noqa: E731
     lost = k if robust == "one-failure" else np.full_like(k, INTACT)
     return pick(measure), pick(beta), lost
 

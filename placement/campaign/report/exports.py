@@ -16,10 +16,9 @@ from pathlib import Path
 
 import meshio
 
-from vgtcore.export import opensees_script, vtk_mesh
-
 from placement.campaign.folder.outputs import write_text
 from placement.campaign.study.types import Study
+from vgtcore.export import opensees_script, vtk_mesh
 
 #: the file each form writes for the best placement at u
 FILE_NAMES = {"vtk": "best_u{u}.vtu", "opensees": "best_u{u}_opensees.py"}

@@ -37,11 +37,10 @@ import plotly.io as pio
 from plotly.colors import qualitative
 from plotly.offline import get_plotlyjs
 
-from placement.campaign.tables.columns import beta_label, unit_column
 from placement.campaign.folder.outputs import write_text
-from placement.campaign.report.results_folder import (Tables, best_per_u, scenario_grid,
-                                                search_path)
+from placement.campaign.report.results_folder import Tables, best_per_u, scenario_grid, search_path
 from placement.campaign.report.truss_views import STYLES, roles
+from placement.campaign.tables.columns import beta_label, unit_column
 
 #: plotly's options for every figure: no logo, no link to an online editor
 _CONFIG = {"displaylogo": False, "responsive": True}

@@ -41,12 +41,12 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from placement.campaign.tables.columns import beta_label
-from placement.campaign.report.html import write_html_report
 from placement.campaign.folder.outputs import write_figure
+from placement.campaign.report.html import write_html_report
+from placement.campaign.report.refinement_plots import refine_figures
 from placement.campaign.report.results_folder import Tables, scenario_grid, search_path
 from placement.campaign.report.truss_views import deformed_figure, structure_figure
-from placement.campaign.report.refinement_plots import refine_figures
+from placement.campaign.tables.columns import beta_label
 
 PLOTS = ("truss.png", "deformed.png", "convergence.png", "beta_scenarios.png", "beta_u.png")
 #: markers per method (study order), sizes shrinking so that coinciding ones stay visible
@@ -56,7 +56,8 @@ MARKERS = ("o", "s", "D", "^", "v", "P", "X", "*")
 
 def draw_report(folder, view: str = "all") -> list[Path]:
     """Draw every plot of the results folder from its CSV files and write ``report.html``;
-    return the paths written. ``view``: the truss views (:mod:`~placement.campaign.report.truss_views`)."""
+    return the paths written. ``view``: the truss views
+    (:mod:`~placement.campaign.report.truss_views`)."""
     t = Tables(folder)
     f = t.featured
     figures = {

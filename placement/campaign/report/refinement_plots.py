@@ -18,8 +18,8 @@ from __future__ import annotations
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from placement.campaign.tables.columns import read_links, unit_column
 from placement.campaign.report.results_folder import read_table
+from placement.campaign.tables.columns import read_links, unit_column
 
 
 def refine_figures(t) -> dict:

@@ -12,21 +12,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from placement.campaign.tables.columns import beta_label, read_links
 from placement.campaign.report.results_reader import check_table
 from placement.campaign.report.truss_views import TrussShape
+from placement.campaign.tables.columns import beta_label, read_links
 from placement.errors import ReportError
 
 #: columns read as text whatever they look like (ids such as "01" stay as written)
-_TEXT = {c: str for c in ("method", "links", "configuration", "load_set", "worst_configuration",
-                          "worst_load_set", "node", "rod", "node_a", "node_b", "kind",
-                          "component", "supported", "objective_kind", "aggregate", "link",
-                          "source", "status", "reason", "choice", "sampled_links",
-                          "refined_links", "start_configuration", "start_load_set",
-                          "measure", "unit", "limit", "load_worst_configuration",
-                          "load_worst_load_set", "stroke_worst_configuration",
-                          "stroke_worst_load_set", "note", "lost_link", "worst_lost_link",
-                          "start_lost_link")}
+_TEXT = dict.fromkeys(("method", "links", "configuration", "load_set", "worst_configuration",
+                       "worst_load_set", "node", "rod", "node_a", "node_b", "kind",
+                       "component", "supported", "objective_kind", "aggregate", "link",
+                       "source", "status", "reason", "choice", "sampled_links",
+                       "refined_links", "start_configuration", "start_load_set",
+                       "measure", "unit", "limit", "load_worst_configuration",
+                       "load_worst_load_set", "stroke_worst_configuration",
+                       "stroke_worst_load_set", "note", "lost_link", "worst_lost_link",
+                       "start_lost_link"), str)
 #: integer columns that may be empty
 _INTEGERS = {"seed": "Int64", "worst_scenario": "Int64"}
 

@@ -83,7 +83,7 @@ class TrussShape:
         return float(np.ptp(self.coords, axis=0).max()) or 1.0
 
     @classmethod
-    def from_model(cls, model) -> "TrussShape":
+    def from_model(cls, model) -> TrussShape:
         """A model as it is: no candidates, nothing chosen."""
         precision = np.zeros(model.n_nodes, dtype=bool)
         precision[[p.node for p in model.precision_points]] = True

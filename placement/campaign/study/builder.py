@@ -2,8 +2,9 @@
 :func:`with_keys`, :func:`write_study`, :func:`serialized_inputs`.
 
 A study built in code holds the keys of a study file (``docs/study-format.md``) as its
-``document`` and is validated by the same reader (:func:`~placement.campaign.study.reader.study_from_dict`):
-a key a file may not hold, the code may not pass either, with the same one-line
+``document`` and is validated by the same reader
+(:func:`~placement.campaign.study.reader.study_from_dict`): a key a file may not hold, the code may
+not pass either, with the same one-line
 :class:`~placement.errors.StudyError`. Its model may be a :class:`~vgtcore.model.Model`
 object with no file. Such a study is *in memory*, and its **serialized form** — the study as
 TOML and each model object as TOML (:func:`serialized_inputs`) — stands for the files a
@@ -21,11 +22,10 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from vgtcore.model import Model, model_to_dict
-
-from placement.campaign.study.types import Study
 from placement.campaign.study.reader import study_from_dict
+from placement.campaign.study.types import Study
 from placement.errors import StudyError
+from vgtcore.model import Model, model_to_dict
 
 #: keys of a study document that name files (relative to the study's folder)
 _PATH_KEYS = ("model", "reduced", "output")

@@ -17,12 +17,11 @@ sets are all random. See :mod:`placement.campaign.phases.compensation` for what 
 
 from __future__ import annotations
 
-from vgtcore.validation import show
-
-from placement.errors import StudyError
 from placement.campaign.study.types import STUDY_HINT, CompensationOptions, Configurations
+from placement.errors import StudyError
 from placement.search.options import parse_options
 from placement.search.resources import Resources, check_count
+from vgtcore.validation import show
 
 #: fewest levels per actuator of each grid interpolant (RegularGridInterpolator's methods)
 GRID_LEVELS = {"linear": 2, "cubic": 4}
@@ -38,7 +37,7 @@ def grid_levels(configs: Configurations) -> dict[str, int] | None:
         return {a: len({s[a] for s in configs.settings}) for a in box.actuators}
     if configs.kind == "sampling" and configs.design == "grid":
         n = round(len(configs.settings) ** (1 / box.dim)) if box.dim else 0
-        return {a: n for a in box.actuators}
+        return dict.fromkeys(box.actuators, n)
     return None
 
 

@@ -18,14 +18,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vgtcore.validation import Checker, show
-
-from placement.errors import StudyError
 from placement.campaign.study.coordinates import read_configurations, read_table
-from placement.campaign.study.designs import (DESIGNS, ActuatorBox, box_settings, snake,
-                                        trajectory_points)
+from placement.campaign.study.designs import (
+    DESIGNS,
+    ActuatorBox,
+    box_settings,
+    snake,
+    trajectory_points,
+)
 from placement.campaign.study.types import STUDY_HINT, Configurations
+from placement.errors import StudyError
 from placement.search.resources import Resources, check_count
+from vgtcore.validation import Checker, show
 
 #: the ways to give configurations (exactly one in a [configurations] table)
 CONFIG_KINDS = ("files", "grid", "sequence", "trajectory", "sampling")

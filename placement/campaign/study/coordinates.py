@@ -25,11 +25,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from placement.errors import StudyError
 from vgtcore.model import DIRECTIONS
 from vgtcore.position import RESULT_KEYS
 from vgtcore.validation import Checker, show
-
-from placement.errors import StudyError
 
 #: the keys a TOML / JSON coordinate file may hold
 COORDINATE_KEYS = {"$schema", "name", "description", "nodes", *RESULT_KEYS}
@@ -67,7 +66,8 @@ def _node_table(v: Checker, nodes: dict, model) -> np.ndarray:
 
 
 def _read_csv(v: Checker, path: Path, model, where: str) -> list[tuple[str, np.ndarray]]:
-    """The configurations of a CSV coordinate file (columns ``[configuration,] node, x, y(, z)``)."""
+    """The configurations of a CSV coordinate file (columns ``[configuration,] node, x, y(,
+    z)``)."""
     axes = list(DIRECTIONS[:model.dim])
     try:
         frame = pd.read_csv(path, dtype={"node": str, "configuration": str})

@@ -14,8 +14,8 @@ actuator, or a box given per actuator:
 
 The scrambling and the strata are drawn from ``numpy.random.default_rng(seed)``, so a design
 depends on its seed alone. A design's settings are solved by the direct problem one after the
-other, each warm-started from the last (:mod:`placement.campaign.phases.configurations`), so they are
-put in an order of short steps: a grid in boustrophedon order (:func:`snake`), where
+other, each warm-started from the last (:mod:`placement.campaign.phases.configurations`), so they
+are put in an order of short steps: a grid in boustrophedon order (:func:`snake`), where
 consecutive settings differ in one actuator by one level; Sobol' and LHS points in a
 nearest-neighbour chain (:func:`chain`) that starts at the point nearest to the model's own
 actuator lengths.
@@ -28,6 +28,7 @@ its parameter t ∈ [0, 1], the arc length along the polyline over its total len
 from __future__ import annotations
 
 from dataclasses import dataclass
+
 import numpy as np
 from scipy.stats import qmc
 
@@ -46,7 +47,7 @@ class ActuatorBox:
     fixed: dict
 
     @classmethod
-    def from_ranges(cls, ranges: dict) -> "ActuatorBox":
+    def from_ranges(cls, ranges: dict) -> ActuatorBox:
         """From ``{id: (lo, hi)}``; an actuator with ``lo == hi`` is held fixed."""
         varying = {r: (lo, hi) for r, (lo, hi) in ranges.items() if hi > lo}
         return cls(actuators=tuple(varying),

@@ -15,11 +15,10 @@ Each fault is one line naming the study file and the key path (the reader's
 
 from __future__ import annotations
 
-from vgtcore.correction.limits import LIMIT_KEYS, Limits
-from vgtcore.validation import positive_float, show
-
 from placement.campaign.study.types import StudyLimits
 from placement.search.objective.measures import MEASURES
+from vgtcore.correction.limits import LIMIT_KEYS, Limits
+from vgtcore.validation import positive_float, show
 
 #: the top-level keys this module reads
 KEYS = ("limits", "measure", "require")

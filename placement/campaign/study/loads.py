@@ -24,13 +24,12 @@ from dataclasses import replace
 
 import numpy as np
 
+from placement.campaign.study.types import LoadSet
+from vgtcore.correction.initial_residual import load_set_vector
 from vgtcore.model import parse_combination
 from vgtcore.model.rod_values import read_rod_values
 from vgtcore.model.types import LoadCase
-from vgtcore.correction.initial_residual import load_set_vector
 from vgtcore.validation import show
-
-from placement.campaign.study.types import LoadSet
 
 #: the defaults of the ``monte_carlo`` table
 MONTE_CARLO = {"samples": 2000, "quantile": 0.95}

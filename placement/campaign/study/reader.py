@@ -18,29 +18,30 @@ from pathlib import Path
 
 import numpy as np
 
+from placement.campaign.study.compensation import read_compensation_key
+from placement.campaign.study.configurations import read_configurations_key
+from placement.campaign.study.limits import KEYS as ACTUATOR_KEYS
+from placement.campaign.study.limits import read_actuator_keys
+from placement.campaign.study.loads import read_loads, read_monte_carlo
+from placement.campaign.study.types import STUDY_HINT, Configurations, RefineOptions, Study
+from placement.errors import StudyError
+from placement.parallel import BACKENDS, check_jobs
+from placement.search.objective.batched import AGGREGATES
+from placement.search.objective.failures import ROBUSTNESS
+from placement.search.options import parse_options
+from placement.search.registry import METHODS, method_options
+from placement.search.resources import RESOURCE_KEYS, Resources, check_demand
+from placement.search.scenarios import (
+    STORAGES,
+    ScenarioStorageWarning,
+    choose_storage,
+    column_layout,
+)
 from vgtcore.correction.kinds import OBJECTIVE_KINDS
 from vgtcore.export import EXPORT_FORMATS
-from vgtcore.model import Model, load_model
-from vgtcore.validation import Checker, read_text, show
+from vgtcore.model import ROD_KINDS, Model, load_model
 from vgtcore.reduced import ReducedPair
-
-from placement.errors import StudyError
-
-from placement.campaign.study.types import STUDY_HINT, Configurations, RefineOptions, Study
-from placement.campaign.study.configurations import read_configurations_key
-from placement.campaign.study.compensation import read_compensation_key
-from placement.campaign.study.limits import KEYS as ACTUATOR_KEYS, read_actuator_keys
-from placement.campaign.study.loads import read_loads, read_monte_carlo
-from placement.parallel import BACKENDS, check_jobs
-from placement.search.objective.failures import ROBUSTNESS
-from placement.search.objective.batched import AGGREGATES
-from placement.search.options import parse_options
-from placement.search.resources import RESOURCE_KEYS, Resources, check_demand
-from placement.search.registry import METHODS, method_options
-from placement.search.scenarios import (STORAGES, ScenarioStorageWarning, choose_storage,
-                                        column_layout)
-
-from vgtcore.model import ROD_KINDS
+from vgtcore.validation import Checker, read_text, show
 
 #: keys of a method's table that the campaign consumes itself (the rest are its options)
 CAMPAIGN_KEYS = {"checkpoint_every": 1, "seed": 0}

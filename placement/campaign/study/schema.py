@@ -1,6 +1,7 @@
 """The JSON Schema of study files, generated from the same constants and option dataclasses
 the study reader checks against (:mod:`placement.campaign.study.reader`,
-:mod:`placement.search.options`), and shipped as ``placement/campaign/study/schemas/study.schema.json``.
+:mod:`placement.search.options`), and shipped as
+``placement/campaign/study/schemas/study.schema.json``.
 
 :func:`study_schema` returns the shipped file; :func:`generated_schema` builds it from the
 code (the test suite checks that the two are equal). ``python -m
@@ -13,22 +14,21 @@ import json
 from importlib import resources
 from pathlib import Path
 
+from placement.campaign.study.configurations import CONFIG_KINDS, UNREACHABLE
+from placement.campaign.study.designs import DESIGNS
+from placement.campaign.study.reader import CAMPAIGN_KEYS, ZERO_IS_NONE
+from placement.campaign.study.types import CompensationOptions, RefineOptions
+from placement.parallel import BACKENDS
+from placement.search.objective.batched import AGGREGATES
+from placement.search.objective.failures import ROBUSTNESS
+from placement.search.objective.measures import MEASURES
+from placement.search.options import describe
+from placement.search.registry import METHODS
+from placement.search.resources import RESOURCE_KEYS
+from placement.search.scenarios import STORAGES
 from vgtcore.correction.kinds import OBJECTIVE_KINDS
 from vgtcore.export import EXPORT_FORMATS
 from vgtcore.model import ROD_KINDS
-
-from placement.campaign.study.designs import DESIGNS
-from placement.campaign.study.types import CompensationOptions, RefineOptions
-from placement.campaign.study.configurations import CONFIG_KINDS, UNREACHABLE
-from placement.campaign.study.reader import CAMPAIGN_KEYS, ZERO_IS_NONE
-from placement.parallel import BACKENDS
-from placement.search.objective.failures import ROBUSTNESS
-from placement.search.objective.measures import MEASURES
-from placement.search.resources import RESOURCE_KEYS
-from placement.search.objective.batched import AGGREGATES
-from placement.search.options import describe
-from placement.search.registry import METHODS
-from placement.search.scenarios import STORAGES
 
 SCHEMA_FILE = "schemas/study.schema.json"
 

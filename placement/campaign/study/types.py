@@ -45,12 +45,11 @@ from pathlib import Path
 
 import numpy as np
 
-from vgtcore.correction.limits import LIMIT_KEYS, Limits
-
-from placement.errors import StudyError
 from placement.campaign.study.designs import ActuatorBox
-from placement.search.resources import Resources
+from placement.errors import StudyError
 from placement.search.options import check_options, option
+from placement.search.resources import Resources
+from vgtcore.correction.limits import LIMIT_KEYS, Limits
 
 #: how a study file raises a resource limit (:mod:`placement.search.resources`)
 STUDY_HINT = "resources.{key} in the study file"

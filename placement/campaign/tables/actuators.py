@@ -8,8 +8,9 @@ uses none of them, so that such a study's outputs are what they were without thi
   ``requirement`` (its value, on every row: what ``beta_u.png`` draws);
 * ``scenarios.csv``: ``residual_<unit>`` beside ``beta``;
 * ``links.csv``, with limits: ``bound_<F>`` (in the model's force unit, b = min(max_force,
-  k · max_stroke) at that configuration), ``limit`` (``force`` or ``stroke``: which one sets b; empty without a
-  limit), ``utilization`` = ``|f| / b`` and ``saturated`` (the link is at its bound);
+  k · max_stroke) at that configuration), ``limit`` (``force`` or ``stroke``: which one sets b;
+  empty without a limit), ``utilization`` = ``|f| / b`` and ``saturated`` (the link is at its
+  bound);
 * ``summary.json``: ``measure`` and ``unit``, per result ``residual_per_scenario``
   ({configuration: {load set: residual}}) and, with
   limits, ``saturated`` (per link, the scenarios in which it is at its bound); ``limits``
@@ -28,8 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from placement.campaign.tables.columns import keyed, with_unit
 from placement.campaign.study.types import Study
+from placement.campaign.tables.columns import keyed, with_unit
 from placement.search import ScenarioSet, SearchResult
 from placement.search.objective.measures import unit
 from placement.search.requirement import smallest_u

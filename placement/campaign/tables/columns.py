@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import json
 
-from vgtcore.correction.kinds import OBJECTIVE_KINDS
-
 from placement.errors import ReportError
+from vgtcore.correction.kinds import OBJECTIVE_KINDS
 
 
 def with_unit(name: str, unit: str) -> str:

@@ -159,7 +159,8 @@ def read_compensation(folder, u: int) -> FolderCompensation:
     try:             # every cell as text, the numbers parsed by float(): exactly the written
         frame = pd.read_csv(path, dtype=str, keep_default_na=False)
     except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise ReportError(f"{path}: not a readable CSV file ({' '.join(str(exc).split())})")
+        raise ReportError(f"{path}: not a readable CSV file ({' '.join(str(exc).split())})") \
+            from None
     box = record["box"]
     actuators, unit = tuple(box["actuators"]), box["unit"]
     columns = [f"length_{a}_{unit}" for a in actuators]
@@ -200,7 +201,8 @@ def read_compensation(folder, u: int) -> FolderCompensation:
     try:
         interpolant = StrokeInterpolant(kind, lower, upper, points, e)
     except (ValueError, np.linalg.LinAlgError) as exc:
-        raise ReportError(f"{path}: cannot build the {kind} interpolant of u = {u}: {exc}")
+        raise ReportError(f"{path}: cannot build the {kind} interpolant of u = {u}: {exc}") \
+            from None
     return FolderCompensation(u, str(rows["method"].iloc[0]), links, loads, actuators, lower,
                               upper, dict(box["fixed"]), unit, kind, interpolant)
 

@@ -26,13 +26,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from vgtcore.correction.load_columns import load_columns
-from vgtcore.correction.random_errors import expected_correction, monte_carlo
-from vgtcore.statics import Statics
-
 from placement.search import Problem
 from placement.search.objective.batched import KERNEL
 from placement.search.objective.sampled import standard_errors
+from vgtcore.correction.load_columns import load_columns
+from vgtcore.correction.random_errors import expected_correction, monte_carlo
+from vgtcore.statics import Statics
 
 
 def failure_table(study, scenarios, results) -> tuple[pd.DataFrame, dict]:

@@ -21,8 +21,8 @@ from dataclasses import asdict
 import numpy as np
 import pandas as pd
 
-from placement.campaign.tables.columns import links_text, with_unit
 from placement.campaign.folder.outputs import plain
+from placement.campaign.tables.columns import links_text, with_unit
 from placement.search.objective.measures import unit as measure_unit
 
 
@@ -46,7 +46,7 @@ def _check_arrays(record):
                          np.array(c.get(f"value_{choice}", beta), dtype=float), -np.inf)
         lost = np.array(c.get(f"lost_{choice}", np.full(beta.shape, -1)), dtype=np.intp)
         load = value.argmax(axis=2)
-        pick = lambda a: np.take_along_axis(a, load[:, :, None], axis=2)[:, :, 0]
+        pick = lambda a, load=load: np.take_along_axis(a, load[:, :, None], axis=2)[:, :, 0]  # noqa: E731
         out.append((value.max(axis=2), load, pick(beta), pick(lost)))
     return out
 

@@ -41,12 +41,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from vgtcore.statics import Statics
-
 from placement.campaign.phases.configurations import SolvedConfigurations
 from placement.campaign.study.types import Study
 from placement.campaign.tables.columns import with_unit
 from placement.search import ScenarioSet, SearchResult
+from vgtcore.statics import Statics
 
 
 def sizing_table(study: Study, configs: SolvedConfigurations, scenarios: ScenarioSet,

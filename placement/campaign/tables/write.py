@@ -24,25 +24,33 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vgtcore.correction.direct import corrected_displacements
-from vgtcore.model import DIRECTIONS
-from vgtcore.correction.random_errors import correct_fields, dominant_realization
-from vgtcore.statics import Statics
-
-from placement.campaign.tables.columns import keyed, links_text, with_unit
-from placement.campaign.study.coordinates import coordinates_frame
-from placement.campaign.tables.actuators import (link_limits_columns, placement_columns,
-                                                 result_keys, scenario_columns, summary_keys)
 from placement.campaign.folder.outputs import plain, write_csv, write_json
-from placement.campaign.study.types import Study
-from placement.search import SearchResult, ScenarioSet
-from placement.search.lower_bounds import relative_gap
 from placement.campaign.phases.configurations import SolvedConfigurations
-from placement.campaign.tables.error_sources import failure_table, random_table
-from placement.campaign.tables.sizing import sizing_table
-from placement.campaign.tables.refinement import (check_table, refine_history, refinement_summary,
-                                              refinement_table)
 from placement.campaign.phases.searches import run_seed
+from placement.campaign.study.coordinates import coordinates_frame
+from placement.campaign.study.types import Study
+from placement.campaign.tables.actuators import (
+    link_limits_columns,
+    placement_columns,
+    result_keys,
+    scenario_columns,
+    summary_keys,
+)
+from placement.campaign.tables.columns import keyed, links_text, with_unit
+from placement.campaign.tables.error_sources import failure_table, random_table
+from placement.campaign.tables.refinement import (
+    check_table,
+    refine_history,
+    refinement_summary,
+    refinement_table,
+)
+from placement.campaign.tables.sizing import sizing_table
+from placement.search import ScenarioSet, SearchResult
+from placement.search.lower_bounds import relative_gap
+from vgtcore.correction.direct import corrected_displacements
+from vgtcore.correction.random_errors import correct_fields, dominant_realization
+from vgtcore.model import DIRECTIONS
+from vgtcore.statics import Statics
 
 
 def write_outputs(study: Study, out: Path, configs: SolvedConfigurations, scenarios: ScenarioSet,

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from placement.errors import PlacementError
 from placement.search.driver import SearchMethod
-from placement.search.resources import Demand
 from placement.search.methods.local import exchange_step, forward_step
 from placement.search.options import check_options, option
+from placement.search.resources import Demand
 from placement.search.state import RunState
-from placement.errors import PlacementError
 
 #: random placements evaluated per batch (a step) by :class:`RandomSearch`
 RANDOM_BATCH = 8192

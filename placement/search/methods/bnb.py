@@ -44,12 +44,12 @@ import numpy as np
 
 from placement.errors import PlacementError
 from placement.parallel import parallel_map
-from placement.search.lower_bounds import relative_gap
 from placement.search.driver import SearchMethod
-from placement.search.resources import Demand
+from placement.search.lower_bounds import relative_gap
 from placement.search.methods.bnb_tree import Tree, open_bound
 from placement.search.methods.local import exchange, forward_selection
 from placement.search.options import check_options, option
+from placement.search.resources import Demand
 from placement.search.result import make_result
 from placement.search.state import RunState
 

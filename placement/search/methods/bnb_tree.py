@@ -33,9 +33,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from placement.search.lower_bounds import (BlockOptions, BoundedPoolBound, PoolBound, base_beta,
-                                     block_options, coupling_blocks, lagrangian_bound,
-                                     scenario_gains, separable, split_blocks)
+from placement.search.lower_bounds import (
+    BlockOptions,
+    BoundedPoolBound,
+    PoolBound,
+    base_beta,
+    block_options,
+    coupling_blocks,
+    lagrangian_bound,
+    scenario_gains,
+    separable,
+    split_blocks,
+)
 from placement.search.objective.batched import noise_floor, pivot_threshold
 from placement.search.problem import Problem
 

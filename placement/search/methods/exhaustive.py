@@ -18,9 +18,9 @@ import numpy as np
 from placement.errors import PlacementError
 from placement.parallel import parallel_map
 from placement.search.driver import SearchMethod
-from placement.search.resources import Demand
 from placement.search.options import check_options, option
 from placement.search.problem import Problem
+from placement.search.resources import Demand
 from placement.search.state import RunState
 
 #: default largest C(c, u) that the method agrees to enumerate

@@ -90,10 +90,10 @@ import pygad
 
 from placement.errors import PlacementError
 from placement.search.driver import SearchMethod, StartRun
-from placement.search.resources import Demand
 from placement.search.methods.local import exchange, swap_neighbourhood, without_each
 from placement.search.options import check_options, option
 from placement.search.problem import Problem, random_integers
+from placement.search.resources import Demand
 from placement.search.result import SearchResult, make_result
 
 #: pool of the elimination seeds when ``screen`` is not given: this many times u candidates
@@ -153,8 +153,8 @@ def evaluation_budget(population: int = DEFAULTS.population,
 def single_link_profile(objective) -> np.ndarray:
     """``1 − β_s({j})`` (c, n_scenarios) of every candidate j alone (eq 27 with u = 1).
 
-    ``objective``: an :class:`~placement.search.objective.batched.Objective`; its counters grow by c.
-    The links work (``intact``) even under ``one-failure``, where a single link that fails
+    ``objective``: an :class:`~placement.search.objective.batched.Objective`; its counters grow by
+    c. The links work (``intact``) even under ``one-failure``, where a single link that fails
     leaves every scenario as it is and the profile would say nothing.
     """
     c = objective.n_candidates
@@ -260,7 +260,7 @@ class GAState:
         }
 
     @classmethod
-    def from_arrays(cls, d) -> "GAState":
+    def from_arrays(cls, d) -> GAState:
         gauss = float(d["python_gauss"])
         return cls(
             generation=int(d["generation"]), population=np.array(d["population"], dtype=np.intp),
@@ -392,7 +392,7 @@ class GeneticSearch(SearchMethod):
         for k, r in enumerate(runs):
             frame = r.state.history_frame().rename(columns={"generation": "iteration"})
             frame = frame.assign(**r.history_columns())
-            frames.append(frame.assign(start=k)[["start"] + [c for c in frame.columns]])
+            frames.append(frame.assign(start=k)[["start", *frame.columns]])
         best, value = winner.best, winner.best_value
         if self.options.polish:
             best, value, _ = exchange(problem, objective, best, value)

@@ -52,14 +52,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vgtcore.correction.bounded import NOISE_TOL, PIVOT_TOL
-
 from placement.errors import PlacementError
 from placement.search.objective import composed, sampled
-from placement.search.objective.failures import DOWNDATE_TOL, ROBUSTNESS, drop_each, worst_failure
 from placement.search.objective.bounded import BindingItems, binding_items, forces_from_factor
+from placement.search.objective.failures import DOWNDATE_TOL, ROBUSTNESS, drop_each, worst_failure
 from placement.search.objective.measures import check_measure, measured
 from placement.search.scenarios import ScenarioSet
+from vgtcore.correction.bounded import NOISE_TOL, PIVOT_TOL
 
 AGGREGATES = ("max", "mean")
 #: memory bound of one chunk of placements (bytes)
@@ -380,8 +379,9 @@ class Objective:
 
     def _failure_beta(self, X: np.ndarray) -> np.ndarray:
         """β (P, u, M, L) of placements X (P, u) with link k lost, for every k: Schur
-        complements of the intact factorization (:func:`~placement.search.objective.failures.drop_each`)
-        where it is well conditioned, else the u smaller placements factored."""
+        complements of the intact factorization
+        (:func:`~placement.search.objective.failures.drop_each`) where it is well conditioned, else
+        the u smaller placements factored."""
         P, u = X.shape
         q, pivots, diag, W = self._reduction(X, keep=True)
         threshold = np.maximum(DOWNDATE_TOL * diag, self.floor)
@@ -422,9 +422,10 @@ class Objective:
 
 def check_combination(scenarios: ScenarioSet, robust: str, measure: str) -> None:
     """Refuse, with one line, a scenario set with limits and random load sets that lacks
-    the Gram matrices of its columns (:meth:`~placement.search.scenarios.ScenarioSet.check_bounded`).
-    Limits with random load sets (:mod:`placement.search.objective.sampled`), and limits and
-    the residual measure with ``one-failure`` (:mod:`placement.search.objective.composed`,
+    the Gram matrices of its columns
+    (:meth:`~placement.search.scenarios.ScenarioSet.check_bounded`). Limits with random load sets
+    (:mod:`placement.search.objective.sampled`), and limits and the residual measure with
+    ``one-failure`` (:mod:`placement.search.objective.composed`,
     :func:`~placement.search.objective.failures.worst_failure`), are supported."""
     if scenarios.bounds is not None:
         scenarios.check_bounded()

@@ -27,10 +27,9 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from placement.errors import PlacementError
 from vgtcore.correction.kinds import ObjectiveKind, objective_kind
 from vgtcore.model.units import SI, Units
-
-from placement.errors import PlacementError
 
 
 class Measure(ABC):

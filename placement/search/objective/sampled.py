@@ -36,9 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vgtcore.correction.bounded import box_qp_values
-
 from placement.search.objective.bounded import forces_from_factor
+from vgtcore.correction.bounded import box_qp_values
 
 
 def blocks(scenarios, X: np.ndarray) -> np.ndarray:

@@ -11,9 +11,9 @@ the energy objective of eqs 22-27 (``v = r(f*)``, ``β = v / V``, eq 27; unbound
 ``f = −Φ_SS⁺ g_S`` of eq 25 and ``β = 1 − g_Sᵀ Φ_SS⁺ g_S / 2V``). The precision-point
 objective of eqs 28-30 has the same form with ``Φ^c = Wᵀ ξ W``, ``g^c = Wᵀ ξ δ_c`` and
 ``2V_m = δ_cᵀ ξ δ_c`` (the ½ that eq 30 drops cancels in β_m), and so has the component
-objective (eqs 2-27, block-diagonal Φ^e); so one solver serves them all, per load set. A real actuator has a force capacity: link j may
-only push or pull up to ``c_j`` (``c_j = k_j e_j,max`` for a stroke limit), and the correction
-becomes the box-constrained QP
+objective (eqs 2-27, block-diagonal Φ^e); so one solver serves them all, per load set. A real
+actuator has a force capacity: link j may only push or pull up to ``c_j`` (``c_j = k_j e_j,max`` for
+a stroke limit), and the correction becomes the box-constrained QP
 
     minimize q(f)   subject to   −c ≤ f ≤ c      (c ≥ 0; an entry may be +inf: no limit).
 
@@ -86,8 +86,8 @@ solve dropped a pivot (or kept one below ``SUSPECT_TOL``), projects the origin o
 optimal set ``{f_Z ∈ f*_Z + null(A_ZZ)} ∩ box`` — a least-distance problem. N, an
 orthonormal basis of ``null(A_ZZ)``, comes from the eigenvectors of the Jacobi-scaled
 ``D A_ZZ D`` with eigenvalues ≤ ``RANK_TOL`` times the largest (as
-:class:`~vgtcore.correction.influence.QuadraticForm`, but scale-free), times D and orthonormalized by QR;
-with ``P = N Nᵀ`` the point of the optimal set nearest the origin is ``x0 = f* − P f*`` plus
+:class:`~vgtcore.correction.influence.QuadraticForm`, but scale-free), times D and orthonormalized
+by QR; with ``P = N Nᵀ`` the point of the optimal set nearest the origin is ``x0 = f* − P f*`` plus
 a correction ``P_{:,W} y`` along the bounds W it meets. A primal active-set loop over W
 (same passes, masks and semidefinite Cholesky, on ``P_WW y = s_W c_W − x0_W``; a bound at +c
 with y_j > 0, at −c with y_j < 0 is released) finds it; when x0 lies in the box — the usual
@@ -105,19 +105,30 @@ with one line. The result is never NaN.
 
 **Modules.** :mod:`~vgtcore.correction.bounded.solver` (the public functions and the chunks),
 :mod:`~vgtcore.correction.bounded.layout` (input checks, batch-last layout),
-:mod:`~vgtcore.correction.bounded.kernels` (the batched face solve, the KKT scale and tests, the step to
-the box), :mod:`~vgtcore.correction.bounded.active_set` (the vectorized passes),
-:mod:`~vgtcore.correction.bounded.fallback` (the per-item loop), :mod:`~vgtcore.correction.bounded.min_norm` (the
-minimum-norm stage), :mod:`~vgtcore.correction.bounded.values` (:func:`box_qp_values`: the optimal
-values alone, batch-last, from a given working set: the placement objective's path) and
+:mod:`~vgtcore.correction.bounded.kernels` (the batched face solve, the KKT scale and tests, the
+step to the box), :mod:`~vgtcore.correction.bounded.active_set` (the vectorized passes),
+:mod:`~vgtcore.correction.bounded.fallback` (the per-item loop),
+:mod:`~vgtcore.correction.bounded.min_norm` (the minimum-norm stage),
+:mod:`~vgtcore.correction.bounded.values` (:func:`box_qp_values`: the optimal values alone,
+batch-last, from a given working set: the placement objective's path) and
 :mod:`~vgtcore.correction.bounded.tolerances`.
 """
 
 from .errors import BoxQPError
 from .solver import BoxQPResult, bounded_beta, box_qp, kkt_residual
+from .tolerances import (
+                         CHUNK_ENTRIES,
+                         CHUNK_ITEMS,
+                         FALLBACK_PASSES,
+                         INDEFINITE_TOL,
+                         KKT_TOL,
+                         NEWTON_PASSES,
+                         NOISE_TOL,
+                         PIVOT_TOL,
+                         RANK_TOL,
+                         SUSPECT_TOL,
+)
 from .values import box_qp_values
-from .tolerances import (CHUNK_ENTRIES, CHUNK_ITEMS, FALLBACK_PASSES, INDEFINITE_TOL, KKT_TOL,
-                         NEWTON_PASSES, NOISE_TOL, PIVOT_TOL, RANK_TOL, SUSPECT_TOL)
 
 __all__ = ["BoxQPError", "BoxQPResult", "bounded_beta", "box_qp", "box_qp_values", "kkt_residual",
            "CHUNK_ENTRIES", "CHUNK_ITEMS", "FALLBACK_PASSES", "INDEFINITE_TOL", "KKT_TOL",
