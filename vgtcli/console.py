@@ -88,8 +88,7 @@ def positive_number(text: str) -> float:
 
 
 def add_limit_arguments(parser) -> None:
-    """``--max-force`` and ``--max-stroke``: one limit for every link
-    (vgtcore.correction.limits)."""
+    """``--max-force`` and ``--max-stroke``: one limit for every link (vgtcore.correction.limits)."""
     parser.add_argument("--max-force", type=positive_number, metavar="N",
                         help="force limit of every active link, N (replaces the model's)")
     parser.add_argument("--max-stroke", type=positive_number, metavar="M",

@@ -178,8 +178,7 @@ SUPPORTS = {{
 }}
 #: the active links chosen by vgt (trusses here like every other rod)
 ACTIVE_LINKS = {links!r}
-{note}#: load case: {{"forces": {{node id: nodal force (N)}}, "initial_strains": {{rod id:
-strain}}}}
+{note}#: load case: {{"forces": {{node id: nodal force (N)}}, "initial_strains": {{rod id: strain}}}}
 #: (initial strain -e0/L of a rod whose free elongation is e0: a rod heated by dT has
 #: -alpha dT, a rod made dL too long -dL/L; the axial force is E A (strain + initial strain))
 CASES = {{

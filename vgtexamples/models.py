@@ -39,8 +39,7 @@ def warren(bays=4, height=0.1, width=0.1, components=False, extra_diagonals=True
     """A planar Pratt/Warren-like truss, pin at b0 and roller at the far end.
 
     With ``extra_diagonals`` every bay is cross-braced (statically indeterminate); with
-    ``components`` the bays are split into two components c1 and c2 sharing the middle vertical's
-    nodes.
+    ``components`` the bays are split into two components c1 and c2 sharing the middle vertical's nodes.
     """
     nodes = {}
     for i in range(bays + 1):

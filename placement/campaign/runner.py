@@ -9,8 +9,7 @@ uninterrupted run:
 2. **precompute** — the scenario set (:mod:`placement.campaign.phases.precompute`);
 3. **search** — every method for every u (:mod:`placement.campaign.phases.searches`);
 4. **refinement**, when the study asks for it — configurations between the samples that make
-   the best placements worse, added, and the search run again
-   (:mod:`placement.campaign.phases.refine`);
+   the best placements worse, added, and the search run again (:mod:`placement.campaign.phases.refine`);
 5. **compensation**, when the study asks for it — the best placements' strokes per
    configuration and load set, their interpolant and its error
    (:mod:`placement.campaign.phases.compensation`);
@@ -111,8 +110,8 @@ def run_campaign(study, output=None, resume: bool = False, force: bool = False,
     ``force`` overwrites an existing folder; ``quiet`` hides the progress bars (stderr);
     ``n_jobs`` / ``backend`` / ``scheduler`` override the study's parallel settings;
     ``plots=False`` skips the PNG plots; ``export`` (forms, e.g. ``("vtk",)``) overrides the
-    study's ``export`` key (:mod:`placement.campaign.report.exports`); ``refine`` turns refinement
-    on (the study's ``refine`` table, or its defaults).
+    study's ``export`` key (:mod:`placement.campaign.report.exports`); ``refine`` turns refinement on
+    (the study's ``refine`` table, or its defaults).
     """
     started = time.perf_counter()
     study = study if isinstance(study, Study) else load_study(study)

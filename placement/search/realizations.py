@@ -17,8 +17,8 @@ change of the standard normals, exact), so a realization is
 
 with Γ (1 + w, 1 + w) the Gram matrix of the set's columns in the objective's measure (its
 diagonal the 2V of each column; ``ScenarioSet.column_gram``). Realization i of set l draws
-``z_i`` from ``default_rng(SeedSequence([seed, l]))``, realization by realization (an (n, w) array),
-so the first n of a larger sample are the same realizations.
+``z_i`` from ``default_rng(SeedSequence([seed, l]))``, realization by realization (an (n, w) array), so
+the first n of a larger sample are the same realizations.
 
 The estimate is the ratio of the sample means — the estimator of
 :func:`vgtcore.correction.random_errors.monte_carlo` — ::

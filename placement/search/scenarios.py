@@ -9,17 +9,17 @@ whole-structure energy (eqs 22-27), precision points (eqs 28-30) or component-wi
     β_{m,l}(S) = 1 − g_{m,l,S}ᵀ Φ_{m,SS}⁺ g_{m,l,S} / 2V_{m,l}
 
 over the candidate rods. :class:`ScenarioSet` stacks them: ``Phi`` (M, c, c), ``g`` (M, C, c),
-``twoV`` (M, L), and with force or stroke limits (:mod:`vgtcore.correction.limits`) the bound of
-every candidate's force in every configuration, ``bounds`` (M, c): ``min(max_force, k_m ·
+``twoV`` (M, L), and with force or stroke limits (:mod:`vgtcore.correction.limits`) the bound of every
+candidate's force in every configuration, ``bounds`` (M, c): ``min(max_force, k_m ·
 max_stroke)`` with the candidate's stiffness k_m = E A / l at configuration m. It is all that
 the placement methods consume: plain arrays and labels, picklable and cheap to ship to
 parallel workers.
 
 Load columns: a load set is a block of columns of ``g``. A fixed load set is one column. A
-load set with random rod errors (:mod:`vgtcore.correction.load_columns`) is its mean column followed
-by its error columns, compressed exactly to at most as many as the objective's measure can see
-(:func:`column_layout`, :func:`vgtcore.correction.random_errors.principal_columns`); its β is the
-pooled ratio ``1 − Σ_j q_j / 2V`` over the block, with 2V the expected measure E[2V]
+load set with random rod errors (:mod:`vgtcore.correction.load_columns`) is its mean column followed by
+its error columns, compressed exactly to at most as many as the objective's measure can see
+(:func:`column_layout`, :func:`vgtcore.correction.random_errors.principal_columns`); its β is the pooled
+ratio ``1 − Σ_j q_j / 2V`` over the block, with 2V the expected measure E[2V]
 (:meth:`ScenarioSet.pool`), which is ``E[v] / E[V]`` with each realization corrected
 optimally. With force or stroke limits that expectation has no closed form: the set keeps
 the Gram matrices of each random set's columns (``column_gram``) and the sample
@@ -402,10 +402,9 @@ def _is_case_list(spec) -> bool:
 
 def _columns(model: Model, name: str, spec) -> tuple[np.ndarray, np.ndarray]:
     """(mean load (N,), error columns (N, r)) of a load-set spec at this configuration
-    (self-weight and initial strains recomputed at its geometry,
-    :mod:`vgtcore.correction.load_columns`); sets that leave nothing to correct (cases that cancel,
-    a random part without variance, no force on a free DOF) are refused
-    (:func:`vgtcore.correction.initial_residual.load_set_vector`)."""
+    (self-weight and initial strains recomputed at its geometry, :mod:`vgtcore.correction.load_columns`);
+    sets that leave nothing to correct (cases that cancel, a random part without variance,
+    no force on a free DOF) are refused (:func:`vgtcore.correction.initial_residual.load_set_vector`)."""
     if not isinstance(spec, dict):
         return spec, np.zeros((spec.size, 0))
     mean = load_set_vector(model, name, spec)
@@ -439,8 +438,8 @@ def column_layout(model: Model, loads: dict, objective: str | ObjectiveKind) -> 
     at most the rank of the objective kind's measure — the free DOFs (energy, component: the
     measure is a function of δ), the corrected DOFs (points;
     :meth:`~vgtcore.correction.kinds.ObjectiveKind.measure_rank`) — so that the compression of
-    :func:`vgtcore.correction.random_errors.principal_columns` is exact. The same for every
-    configuration (it depends on the topology, the supports and the spec only)."""
+    :func:`vgtcore.correction.random_errors.principal_columns` is exact. The same for every configuration
+    (it depends on the topology, the supports and the spec only)."""
     rank = objective_kind(objective).measure_rank(model)
     return tuple(min(load_columns(model, spec).n_errors, rank) if isinstance(spec, dict) else 0
                  for spec in loads.values())

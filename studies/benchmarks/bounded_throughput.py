@@ -1,5 +1,5 @@
-"""Throughput of the bounded correction (:func:`vgtcore.correction.bounded.box_qp`) against the
-unbounded batched solve, on VGT placements × scenarios.
+"""Throughput of the bounded correction (:func:`vgtcore.correction.bounded.box_qp`) against the unbounded
+batched solve, on VGT placements × scenarios.
 
 Run from anywhere: ``python studies/benchmarks/bounded_throughput.py [--batch 60000]``; writes
 ``results/benchmarks/bounded_throughput.csv``.

@@ -12,8 +12,7 @@ placed from each.
 
 * ``exhaustive`` evaluates all C(93, 4) = 2,919,735 placements; ``bnb`` certifies the same
   optimum by branch-and-bound (nodes, evaluations and time recorded);
-* ``ga`` with the library defaults (:class:`placement.search.methods.ga.GAOptions`, one start,
-exchange
+* ``ga`` with the library defaults (:class:`placement.search.methods.ga.GAOptions`, one start, exchange
   polish), seeds 0..19: found (|value − optimum| ≤ 1e-12 relative), evaluations (the
   single-link profile, generations, neighbour descents and polish), value, seconds;
 * ``ga_plain``: the GA as it was before neighbour moves (``neighbours=0, bias=0, seeds=0,

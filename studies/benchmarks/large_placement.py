@@ -16,9 +16,8 @@ over 10 configurations × 3 load sets:
   rods' density, recomputed in every configuration).
 
 Methods, each seed 0..9: ``ga`` — the ``"ga"`` method with its defaults (one start,
-exchange polish), replayed from its public pieces
-(:class:`~placement.search.methods.ga.GeneticSearch` driven by
-:func:`~placement.search.driver.drive`, then
+exchange polish), replayed from its public pieces (:class:`~placement.search.methods.ga.GeneticSearch`
+driven by :func:`~placement.search.driver.drive`, then
 :func:`~placement.search.methods.local.exchange`) so that the polish sweeps appear in the history
 (checked against ``search(problem, "ga")`` for the first seed); ``ga_noseeds`` — the same with
 ``seeds=0`` (no elimination seeds: the GA before them); ``ga_plain`` — with

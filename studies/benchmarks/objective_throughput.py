@@ -8,8 +8,7 @@ direct position problem on ``vgt4_reduced.toml`` (nominal, each actuator at its 
 stroke, all at min, two mixed settings), the full model placed from each — × its 3 load
 cases = 36 scenarios. For u = 4, 8 and 12 links:
 
-* batched: :class:`placement.search.objective.batched.Objective` on random placements, all scenarios
-per
+* batched: :class:`placement.search.objective.batched.Objective` on random placements, all scenarios per
   call (best of 3 repeats);
 * naive: what a placement costs without the fast form — per placement and scenario the
   stiffness matrix is assembled and factorized and the correction solved by the direct
@@ -23,8 +22,8 @@ rating, ``max_force`` = 5 kN and ``max_stroke`` = 0.1 mm (those of
 ``studies/paper_vgt_limits.toml``), so that each link force is bounded by
 min(5 kN, k · 0.1 mm); the batched objective then solves a box QP where a bound binds
 (:mod:`placement.search.objective.bounded`), and the naive reference is
-:func:`vgtcore.correction.direct.correct` with the same limits. ``unbounded_rate`` is the batched
-rate without limits on the same placements, timed in turns with the bounded one (best of 5 each),
+:func:`vgtcore.correction.direct.correct` with the same limits. ``unbounded_rate`` is the batched rate
+without limits on the same placements, timed in turns with the bounded one (best of 5 each),
 ``slowdown`` = unbounded_rate / batched_rate (the issue's target: at most 5 at u = 4 and 8),
 ``binding_share`` the share of scenario evaluations whose unbounded forces leave the box and
 ``solved_share`` the share the worst-case objective actually solves as QPs (the others cannot

@@ -5,8 +5,8 @@
 On the four-component VGT (twelve configurations × three loads, 93 candidates) and on the
 12-bay mast with its random fabrication set (``studies/models/mast12.toml``), a batch of
 random placements is scored three ways in one run: intact (the reference), under
-``robust = "one-failure"`` with the downdate of ``placement.search.objective.failures``, and the
-same with every placement forced onto the fallback that factors its u smaller blocks. Writes
+``robust = "one-failure"`` with the downdate of ``placement.search.objective.failures``, and the same
+with every placement forced onto the fallback that factors its u smaller blocks. Writes
 ``results/benchmarks/one_failure.csv`` with the best of ``--repeat`` times and the ratios
 ``downdate_over_intact`` and ``refactor_over_downdate``, and the largest difference of the
 two robust values (they must agree to round-off).

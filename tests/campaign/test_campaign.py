@@ -1,6 +1,5 @@
 """The campaign runner: resume after SIGKILL, determinism over n_jobs, overwrite rules, and the
-bundled Fig. 4 study against an independent exhaustive loop over
-vgtcore.correction.direct.correct."""
+bundled Fig. 4 study against an independent exhaustive loop over vgtcore.correction.direct.correct."""
 
 import itertools
 import json

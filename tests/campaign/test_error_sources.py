@@ -83,8 +83,9 @@ methods = ["exhaustive", "bnb", "ga"]
 robust = "{robust}"
 candidates = {{ kinds = ["rod"], exclude = ["chords"] }}
 monte_carlo = {{ samples = 400 }}
-loads = ["F1", "hot", {{ name = "fab", kind = "random", length_sigma = {{ default = 1e-4, chords =
-2e-4 }} }}] [ga]
+loads = ["F1", "hot",
+         {{ name = "fab", kind = "random", length_sigma = {{ default = 1e-4, chords = 2e-4 }} }}]
+[ga]
 population = 20
 generations = 15
 ''')

@@ -1,5 +1,4 @@
-"""The correction solver (eqs 19-30) against independent minimizations and the paper's
-identities."""
+"""The correction solver (eqs 19-30) against independent minimizations and the paper's identities."""
 
 import numpy as np
 import pytest

@@ -5,8 +5,7 @@ The reference writes each objective as a least-squares problem ``½|R f + t|²``
 energy: R = Λ^½ Qᵀ U, t = Λ^½ Qᵀ δ from the eigen-decomposition K = Q Λ Qᵀ (eq 22);
 points: R = ξ^½ U_c, t = ξ^½ δ_c (eqs 28-30); component: the same with k^e in local axes
 (eqs 2-17) — and solves it with ``scipy.optimize.lsq_linear`` (BVLS), which shares no code
-with ``vgtcore.correction.bounded``. The minimum-norm forces of dependent links are checked by SLSQP
-on
+with ``vgtcore.correction.bounded``. The minimum-norm forces of dependent links are checked by SLSQP on
 ``min ½|x|²`` over the optimal set ``{x in the box : R x = R f*}``.
 """
 

@@ -209,11 +209,12 @@ def test_vgt_correct_with_limits_and_a_random_case_reports_the_estimate(capsys):
     """Instead of the refusal: vgtcore's seeded bounded Monte Carlo, with its standard
     error, beside the unbounded closed form."""
     import json
-    from pathlib import Path
 
     from vgtcli import main
     from vgtcore import load_model
-    mast = str(Path(__file__).resolve().parents[1] / "studies" / "models" / "mast12.toml")
+
+    from repo import ROOT
+    mast = str(ROOT / "studies" / "models" / "mast12.toml")
     args = ["correct", mast, "--case", "fabrication", "--links", "r7,r47", "--samples", "200",
             "--seed", "4", "--max-force", "50"]
     assert main([*args, "--json"]) == 0

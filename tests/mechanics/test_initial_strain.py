@@ -19,8 +19,7 @@ E, A, ALPHA = 2.1e11, 1e-4, 1.2e-5
 
 
 def three_node_bar(loads, E2=E, dim=3):
-    """Two collinear bars A-B (1 m) and B-C (2 m) between the fixed ends A and C; B moves along
-    x."""
+    """Two collinear bars A-B (1 m) and B-C (2 m) between the fixed ends A and C; B moves along x."""
     held = ["y", "z"][:dim - 1]
     return model_from_dict({
         "dim": dim, "defaults": {"E": E, "A": A, "alpha": ALPHA},

@@ -182,10 +182,11 @@ def test_the_requirement_under_one_failure_is_met_after_any_failure():
 
 
 def test_a_study_may_ask_for_limits_and_the_residual_under_one_failure(tmp_path):
-    from pathlib import Path
 
     from placement.campaign import study_from_dict
-    model = Path(__file__).resolve().parents[1] / "studies" / "models" / "warren8.toml"
+
+    from repo import MODELS
+    model = MODELS / "warren8.toml"
     s = study_from_dict({"model": str(model), "objective": "points", "robust": "one-failure",
                          "measure": "residual", "require": 1e-3,
                          "limits": {"max_force": 5e4}}, tmp_path / "s.toml")

@@ -182,12 +182,12 @@ def test_a_campaign_with_limits_random_sets_and_one_failure_says_it_estimates(tm
     lost row is the objective; random_errors.csv holds the objective's estimate beside an
     independent bounded Monte Carlo and the unbounded closed form."""
     import json
-    from pathlib import Path
 
     import pandas as pd
 
     from placement.campaign import run_campaign, study_from_dict
-    root = Path(__file__).resolve().parents[1]
+
+    from repo import ROOT as root
     data = dict(CAMPAIGN, model=str(root / "studies" / "models" / "warren8.toml"))
     study = study_from_dict(data, tmp_path / "s.toml")
     assert study.monte_carlo == {"samples": 60, "quantile": 0.95, "seed": 3}

@@ -187,9 +187,9 @@ def test_a_bundled_study_without_limits_writes_what_it_wrote_before(tmp_path):
 @pytest.mark.parametrize("extra", [{"limits": {"max_force": 1e3}},
                                    {"measure": "residual", "require": 1e-4}])
 def test_refinement_takes_limits_and_the_residual_measure(extra):
-    """Refinement maximizes the value the search minimizes
-    (tests/workspace/test_refine_compositions.py checks the numbers): a study that asks for it with
-    limits or the residual measure is read, not refused."""
+    """Refinement maximizes the value the search minimizes (tests/workspace/test_refine_compositions.py
+    checks the numbers): a study that asks for it with limits or the residual measure is
+    read, not refused."""
     path = ROOT / "studies" / "tilting_mast.toml"
     data = tomllib.loads(path.read_text(encoding="utf-8"))
     assert "refine" in data

@@ -14,18 +14,16 @@ Dependent links (a singular ``A``) get the minimum-norm least-squares forces, wh
 same minimum; so do fewer precision-point DOFs than links (eqs 28-30). A load that leaves
 nothing to correct (``V`` zero or round-off: no force on a free DOF, precision points that do
 not move) is refused with :class:`~vgtcore.errors.NothingToCorrect`
-(:mod:`vgtcore.correction.initial_residual`), never reported as β = 0; a component that does not
-deform has no β of its own (None). What differs between the objective kinds — the residual, the
+(:mod:`vgtcore.correction.initial_residual`), never reported as β = 0; a component that does not deform
+has no β of its own (None). What differs between the objective kinds — the residual, the
 forces of eq 25 — is carried by the kind (:mod:`vgtcore.correction.kinds`); this module
 assembles the correction around it.
 
-Real actuators (:mod:`vgtcore.correction.limits`): with force or stroke limits the forces are
-bounded,
+Real actuators (:mod:`vgtcore.correction.limits`): with force or stroke limits the forces are bounded,
 ``|f_j| ≤ b_j``, and each objective kind's residual is minimized over that box — the same ``A`` and
 ``b`` of eq 26 (energy; ``Wᵀ ξ W`` and ``Wᵀ ξ δ_c`` of the normal equations of eqs 28-30 for the
-points; per component for the component objective), solved by
-:func:`vgtcore.correction.bounded.box_qp` instead of eq 25: the minimum-norm optimum, with the
-unbounded β beside it.
+points; per component for the component objective), solved by :func:`vgtcore.correction.bounded.box_qp`
+instead of eq 25: the minimum-norm optimum, with the unbounded β beside it.
 """
 
 from __future__ import annotations

@@ -232,9 +232,9 @@ def _links(model, links) -> np.ndarray:
 def correct_fields(statics, D: np.ndarray, S: np.ndarray, objective: str | ObjectiveKind,
                    bound=None):
     """(V (n,), v (n,), f (u, n)) of n displacement fields D (N, n) corrected by the links of
-    model rod indices S: the direct formulas of eqs 19-30 (as
-    :func:`vgtcore.correction.direct.correct` has them), every field at once (U, A and the
-    least-squares problem shared), by the objective kind (or its name) ``objective``
+    model rod indices S: the direct formulas of eqs 19-30 (as :func:`vgtcore.correction.direct.correct`
+    has them), every field at once (U, A and the least-squares problem shared), by the
+    objective kind (or its name) ``objective``
     (:meth:`~vgtcore.correction.kinds.ObjectiveKind.correct_fields`); ``bound`` (u,): the
     link force bounds (the bounded correction of each field), None: unbounded."""
     kind = objective_kind(objective)

@@ -113,10 +113,9 @@ class Model:
     ``groups``: named sets of rods, ``{name: rod indices}``, usable wherever a list of rods
     is (:meth:`rod_selection`).
     ``fixed`` (n_nodes, dim) marks supported directions. ``max_force`` (N, a bound on the
-    link force ``|f|`` of eq 25) and ``max_stroke`` (m, a bound on ``|e|``, e = f l / (E A)) per
-    rod, NaN where a rod has no limit, None when the model gives none
-    (:mod:`vgtcore.correction.limits`). The member data of the sign-off checks
-    (:mod:`vgtcore.member_checks`,
+    link force ``|f|`` of eq 25) and ``max_stroke`` (m, a bound on ``|e|``, e = f l / (E A)) per rod,
+    NaN where a rod has no limit, None when the model gives none (:mod:`vgtcore.correction.limits`).
+    The member data of the sign-off checks (:mod:`vgtcore.member_checks`,
     :mod:`vgtcore.model.members`), per rod, None when the model gives none: ``fy`` the yield
     stress (force/length², NaN: not given), ``I`` the second moment of area (length⁴, NaN:
     not given; a ``radius`` r of gyration gives ``I = A r²``), ``buckling_k`` the

@@ -21,13 +21,13 @@ a campaign, after its search (and refinement), computes for the best placement o
    ``SeedSequence([seed, 3])``, the design's seed being ``seed``; chained from the point
    nearest the model's own lengths and solved in chunks of :data:`CHECK_CHUNK`, each a
    warm-started chain, so the answers do not depend on n_jobs): at every point the
-   configuration is solved (the direct problem,
-   :class:`~placement.campaign.phases.workspace.Workspace`), and per u and load set the exact
-   correction is computed beside the state of the interpolated strokes
-   (:func:`vgtcore.correction.applied.apply_strokes`: the strokes as free elongations, its residual
-   in the objective kind's terms). Reported per u: the worst and mean of ``β_interpolated −
-   β_exact`` and of ``|e_interpolated − e_exact|``. A point that cannot be assembled (out of reach,
-   a singular position) or has nothing to correct is skipped and counted.
+   configuration is solved (the direct problem, :class:`~placement.campaign.phases.workspace.Workspace`),
+   and per u and load set the exact correction is computed beside the state of the
+   interpolated strokes (:func:`vgtcore.correction.applied.apply_strokes`: the strokes as free
+   elongations, its residual in the objective kind's terms). Reported per u: the worst and
+   mean of ``β_interpolated − β_exact`` and of ``|e_interpolated − e_exact|``. A point that
+   cannot be assembled (out of reach, a singular position) or has nothing to correct is
+   skipped and counted.
 
 Both steps are checkpointed per chunk (``compensation_<k>.npz``,
 ``compensation_check_<k>.npz``), so ``--resume`` ends with the same numbers.

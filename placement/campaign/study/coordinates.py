@@ -66,8 +66,7 @@ def _node_table(v: Checker, nodes: dict, model) -> np.ndarray:
 
 
 def _read_csv(v: Checker, path: Path, model, where: str) -> list[tuple[str, np.ndarray]]:
-    """The configurations of a CSV coordinate file (columns ``[configuration,] node, x, y(,
-    z)``)."""
+    """The configurations of a CSV coordinate file (columns ``[configuration,] node, x, y(, z)``)."""
     axes = list(DIRECTIONS[:model.dim])
     try:
         frame = pd.read_csv(path, dtype={"node": str, "configuration": str})

@@ -14,8 +14,8 @@ actuator, or a box given per actuator:
 
 The scrambling and the strata are drawn from ``numpy.random.default_rng(seed)``, so a design
 depends on its seed alone. A design's settings are solved by the direct problem one after the
-other, each warm-started from the last (:mod:`placement.campaign.phases.configurations`), so they
-are put in an order of short steps: a grid in boustrophedon order (:func:`snake`), where
+other, each warm-started from the last (:mod:`placement.campaign.phases.configurations`), so they are
+put in an order of short steps: a grid in boustrophedon order (:func:`snake`), where
 consecutive settings differ in one actuator by one level; Sobol' and LHS points in a
 nearest-neighbour chain (:func:`chain`) that starts at the point nearest to the model's own
 actuator lengths.

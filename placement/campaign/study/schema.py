@@ -1,7 +1,6 @@
 """The JSON Schema of study files, generated from the same constants and option dataclasses
 the study reader checks against (:mod:`placement.campaign.study.reader`,
-:mod:`placement.search.options`), and shipped as
-``placement/campaign/study/schemas/study.schema.json``.
+:mod:`placement.search.options`), and shipped as ``placement/campaign/study/schemas/study.schema.json``.
 
 :func:`study_schema` returns the shipped file; :func:`generated_schema` builds it from the
 code (the test suite checks that the two are equal). ``python -m

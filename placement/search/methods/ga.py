@@ -153,8 +153,8 @@ def evaluation_budget(population: int = DEFAULTS.population,
 def single_link_profile(objective) -> np.ndarray:
     """``1 − β_s({j})`` (c, n_scenarios) of every candidate j alone (eq 27 with u = 1).
 
-    ``objective``: an :class:`~placement.search.objective.batched.Objective`; its counters grow by
-    c. The links work (``intact``) even under ``one-failure``, where a single link that fails
+    ``objective``: an :class:`~placement.search.objective.batched.Objective`; its counters grow by c.
+    The links work (``intact``) even under ``one-failure``, where a single link that fails
     leaves every scenario as it is and the profile would say nothing.
     """
     c = objective.n_candidates

@@ -379,9 +379,8 @@ class Objective:
 
     def _failure_beta(self, X: np.ndarray) -> np.ndarray:
         """β (P, u, M, L) of placements X (P, u) with link k lost, for every k: Schur
-        complements of the intact factorization
-        (:func:`~placement.search.objective.failures.drop_each`) where it is well conditioned, else
-        the u smaller placements factored."""
+        complements of the intact factorization (:func:`~placement.search.objective.failures.drop_each`)
+        where it is well conditioned, else the u smaller placements factored."""
         P, u = X.shape
         q, pivots, diag, W = self._reduction(X, keep=True)
         threshold = np.maximum(DOWNDATE_TOL * diag, self.floor)
@@ -422,10 +421,9 @@ class Objective:
 
 def check_combination(scenarios: ScenarioSet, robust: str, measure: str) -> None:
     """Refuse, with one line, a scenario set with limits and random load sets that lacks
-    the Gram matrices of its columns
-    (:meth:`~placement.search.scenarios.ScenarioSet.check_bounded`). Limits with random load sets
-    (:mod:`placement.search.objective.sampled`), and limits and the residual measure with
-    ``one-failure`` (:mod:`placement.search.objective.composed`,
+    the Gram matrices of its columns (:meth:`~placement.search.scenarios.ScenarioSet.check_bounded`).
+    Limits with random load sets (:mod:`placement.search.objective.sampled`), and limits and
+    the residual measure with ``one-failure`` (:mod:`placement.search.objective.composed`,
     :func:`~placement.search.objective.failures.worst_failure`), are supported."""
     if scenarios.bounds is not None:
         scenarios.check_bounded()

@@ -1,7 +1,7 @@
 """The batched objective with force limits: each link force bounded, ``|f_j| ≤ b_{m,j}``.
 
-With limits (:mod:`vgtcore.correction.limits`) the correction of placement S in scenario s = (m, l)
-is the box QP of :mod:`vgtcore.correction.bounded`,
+With limits (:mod:`vgtcore.correction.limits`) the correction of placement S in scenario s = (m, l) is
+the box QP of :mod:`vgtcore.correction.bounded`,
 
     q*_s(S) = min ½ fᵀ Φ_{m,SS} f + g_{s,S}ᵀ f   over  −b_{m,S} ≤ f ≤ b_{m,S},
     β_s(S) = 1 + 2 q*_s(S) / 2V_s                                       (eq 27 with limits),

@@ -86,8 +86,8 @@ solve dropped a pivot (or kept one below ``SUSPECT_TOL``), projects the origin o
 optimal set ``{f_Z ∈ f*_Z + null(A_ZZ)} ∩ box`` — a least-distance problem. N, an
 orthonormal basis of ``null(A_ZZ)``, comes from the eigenvectors of the Jacobi-scaled
 ``D A_ZZ D`` with eigenvalues ≤ ``RANK_TOL`` times the largest (as
-:class:`~vgtcore.correction.influence.QuadraticForm`, but scale-free), times D and orthonormalized
-by QR; with ``P = N Nᵀ`` the point of the optimal set nearest the origin is ``x0 = f* − P f*`` plus
+:class:`~vgtcore.correction.influence.QuadraticForm`, but scale-free), times D and orthonormalized by QR;
+with ``P = N Nᵀ`` the point of the optimal set nearest the origin is ``x0 = f* − P f*`` plus
 a correction ``P_{:,W} y`` along the bounds W it meets. A primal active-set loop over W
 (same passes, masks and semidefinite Cholesky, on ``P_WW y = s_W c_W − x0_W``; a bound at +c
 with y_j > 0, at −c with y_j < 0 is released) finds it; when x0 lies in the box — the usual
@@ -105,8 +105,8 @@ with one line. The result is never NaN.
 
 **Modules.** :mod:`~vgtcore.correction.bounded.solver` (the public functions and the chunks),
 :mod:`~vgtcore.correction.bounded.layout` (input checks, batch-last layout),
-:mod:`~vgtcore.correction.bounded.kernels` (the batched face solve, the KKT scale and tests, the
-step to the box), :mod:`~vgtcore.correction.bounded.active_set` (the vectorized passes),
+:mod:`~vgtcore.correction.bounded.kernels` (the batched face solve, the KKT scale and tests, the step to
+the box), :mod:`~vgtcore.correction.bounded.active_set` (the vectorized passes),
 :mod:`~vgtcore.correction.bounded.fallback` (the per-item loop),
 :mod:`~vgtcore.correction.bounded.min_norm` (the minimum-norm stage),
 :mod:`~vgtcore.correction.bounded.values` (:func:`box_qp_values`: the optimal values alone,

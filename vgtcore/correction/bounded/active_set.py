@@ -1,5 +1,5 @@
-"""The vectorized passes of the box QP (:mod:`vgtcore.correction.bounded`): projected Newton, then
-the primal active-set method, on a whole chunk of items at once.
+"""The vectorized passes of the box QP (:mod:`vgtcore.correction.bounded`): projected Newton, then the
+primal active-set method, on a whole chunk of items at once.
 
 Every pass solves the face of each open item (:func:`~vgtcore.correction.bounded.kernels.sd_solve`),
 tests its multipliers and feasibility (:func:`~vgtcore.correction.bounded.kernels.kkt_tests`) and
@@ -52,8 +52,8 @@ class OpenItems:
 
 def active_set(AT, bT, cT, floor, tol, cap, newton, offset=0, start=None,
                dropped_tol: float | None = None):
-    """The vectorized passes (:mod:`vgtcore.correction.bounded`): projected-Newton passes (release
-    every wrong-signed bound, add every violated one) while ``pass ≤ newton``, then the monotone
+    """The vectorized passes (:mod:`vgtcore.correction.bounded`): projected-Newton passes (release every
+    wrong-signed bound, add every violated one) while ``pass ≤ newton``, then the monotone
     primal active-set method for the items still open. Batch-last. Returns
     (f (u, n), singular (n,), passes, the items left for the per-item fallback).
 
@@ -137,8 +137,8 @@ def first_pass_checks(items: OpenItems, free, pivots, dropped, Md, offset: int) 
 
 
 def multiplier_tests(items: OpenItems, p, free, dropped, tol, dropped_tol=None):
-    """The KKT tests of the face solutions (:func:`~vgtcore.correction.bounded.kernels.kkt_tests`)
-    on the items that need them — a working bound or a dropped pivot; (None, None, None) when
+    """The KKT tests of the face solutions (:func:`~vgtcore.correction.bounded.kernels.kkt_tests`) on
+    the items that need them — a working bound or a dropped pivot; (None, None, None) when
     none does (then p is the unbounded solution of every item). ``dropped_tol``: the
     tolerance of the dropped links' stationarity (default ``tol``)."""
     u, m = p.shape

@@ -78,8 +78,7 @@ def matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def kkt_scale(AT: np.ndarray, bT: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """σ (m,) = ``max_j (|b_j| + Σ_k |A_jk f_k|)``, at least 1e-300; row by row (no ``|A|``
-    copy)."""
+    """σ (m,) = ``max_j (|b_j| + Σ_k |A_jk f_k|)``, at least 1e-300; row by row (no ``|A|`` copy)."""
     af = np.abs(f)
     sigma = np.full(f.shape[1], 1e-300)
     for j in range(AT.shape[0]):

@@ -18,8 +18,7 @@ from .tolerances import PIVOT_TOL, RANK_TOL
 
 
 def min_norm_stage(AT, bT, cT, f, tol, cap):
-    """Minimum-norm optimum of singular items (:mod:`vgtcore.correction.bounded`). Batch-last (u, ·,
-    m).
+    """Minimum-norm optimum of singular items (:mod:`vgtcore.correction.bounded`). Batch-last (u, ·, m).
 
     Returns (f (u, m), passes, items finished per item).
     """

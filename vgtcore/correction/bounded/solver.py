@@ -64,8 +64,8 @@ def box_qp(A, b, bound, *, tol: float = KKT_TOL, max_passes: int | None = None,
     for every link); ``inf`` = no limit, 0 pins the force at 0. ``tol``: relative KKT
     tolerance of the convergence test; ``max_passes``: cap of the vectorized passes, of the
     active-set stage and of the minimum-norm stage each (default ``4u + 10``; items beyond it
-    are finished per item, see :mod:`vgtcore.correction.bounded`); ``min_norm``: run the
-    minimum-norm stage on singular items (default True). Returns a :class:`BoxQPResult`.
+    are finished per item, see :mod:`vgtcore.correction.bounded`); ``min_norm``: run the minimum-norm
+    stage on singular items (default True). Returns a :class:`BoxQPResult`.
 
     Example, one placement S of a :class:`~vgtcore.correction.influence.QuadraticForm` (all its load
     sets at once, one capacity c for every link)::

@@ -16,8 +16,7 @@ INDEFINITE_TOL = 1e-8
 SUSPECT_TOL = 1e-6
 #: relative eigenvalue cut-off of the null space in the minimum-norm stage
 RANK_TOL = 1e-12
-#: relative KKT tolerance of the convergence test (see
-# :func:`vgtcore.correction.bounded.kkt_residual`)
+#: relative KKT tolerance of the convergence test (see :func:`vgtcore.correction.bounded.kkt_residual`)
 KKT_TOL = 1e-12
 #: projected-Newton passes (plus u // 2) before an open item turns to the primal method
 NEWTON_PASSES = 6
