@@ -13,7 +13,7 @@ import pytest
 from vgtcore import ModelError, Statics, model_from_dict, model_to_dict
 from vgtexamples.models import tower3d
 
-from opensees_run import run_opensees
+from opensees_run import truss_statics
 
 E, A, ALPHA = 2.1e11, 1e-4, 1.2e-5
 
@@ -77,51 +77,11 @@ def strained_tower(seed=3):
     return model_from_dict(base, source="strained-tower")
 
 
-#: linear statics of a 3D truss in OpenSeesPy, run by :func:`opensees_statics` in a child
-#: process (stdin: the truss as JSON; stdout: displacements and axial forces as JSON)
-OPENSEES_STATICS = """
-import json, sys
-import openseespy.opensees as ops
-m = json.load(sys.stdin)
-ops.wipe()
-ops.model("basic", "-ndm", 3, "-ndf", 3)
-for i, (x, fixed) in enumerate(zip(m["coords"], m["fixed"])):
-    ops.node(i + 1, *x)
-    if any(fixed):
-        ops.fix(i + 1, *fixed)
-for i, ((a, b), E, A, eps0) in enumerate(zip(m["rods"], m["E"], m["A"], m["eps0"])):
-    ops.uniaxialMaterial("Elastic", 2 * i + 1, E)
-    ops.uniaxialMaterial("InitStrainMaterial", 2 * i + 2, 2 * i + 1, eps0)
-    ops.element("Truss", i + 1, a + 1, b + 1, A, 2 * i + 2)
-ops.timeSeries("Linear", 1)
-ops.pattern("Plain", 1, 1)
-for i, force in m["loads"]:
-    ops.load(i + 1, *force)
-for cmd, args in (("system", ("FullGeneral",)), ("numberer", ("Plain",)),
-                  ("constraints", ("Plain",)), ("integrator", ("LoadControl", 1.0)),
-                  ("algorithm", ("Linear",)), ("analysis", ("Static",))):
-    getattr(ops, cmd)(*args)
-assert ops.analyze(1) == 0
-out = {"delta": [ops.nodeDisp(i + 1) for i in range(len(m["coords"]))],
-       "N": [ops.eleResponse(i + 1, "axialForce")[0] for i in range(len(m["rods"]))]}
-ops.wipe()
-print(json.dumps(out))
-"""
-
-
 def opensees_statics(model, case):
-    """Displacements (N,) and axial forces (b,) by OpenSees (in a child process: see
-    tests/support/opensees_run.py): Truss elements whose material is an Elastic one wrapped in
-    InitStrainMaterial (initial strain −e⁰/L: OpenSees' wrapped strain is ε + ε₀, ours
-    N = k (elongation − e⁰))."""
-    e0 = model.free_elongations(case.name)
-    data = {"coords": model.coords.tolist(), "fixed": model.fixed.astype(int).tolist(),
-            "rods": model.rod_nodes.tolist(), "E": model.E.tolist(), "A": model.A.tolist(),
-            "eps0": (-e0 / model.lengths).tolist(),
-            "loads": [[int(i), case.forces[i].tolist()]
-                      for i in np.flatnonzero(np.any(case.forces != 0, axis=1))]}
-    out = run_opensees(OPENSEES_STATICS, data)
-    return np.array(out["delta"]).ravel(), np.array(out["N"])
+    """Displacements (N,) and axial forces (b,) by OpenSees with the case's free elongations
+    as initial strains (in a child process: tests/support/opensees_run.py)."""
+    state, = truss_statics(model, case.forces, [model.free_elongations(case.name)])
+    return state["delta"].ravel(), state["N"]
 
 
 def test_thermal_and_fabrication_statics_equal_opensees_on_a_3d_truss():

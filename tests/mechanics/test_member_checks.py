@@ -20,7 +20,7 @@ from vgtcore.correction.direct import influence_matrix
 from vgtcore.member_checks import member_checks
 from vgtexamples.models import tower3d
 
-from opensees_run import run_opensees
+from opensees_run import truss_statics
 from repo import MODELS
 
 E, A1, A2, P = 2.0e11, 2.0e-4, 1.0e-4, 1.0e4
@@ -172,41 +172,6 @@ def test_a_utilization_beyond_double_precision_is_an_error():
 
 # -- OpenSeesPy: the corrected state as initial strains ------------------------------------
 
-#: linear statics of a 3D truss in OpenSeesPy for several sets of initial strains (stdin:
-#: the truss as JSON; stdout: axial forces and reactions of each set as JSON)
-OPENSEES_STATES = """
-import json, sys
-import openseespy.opensees as ops
-m = json.load(sys.stdin)
-out = []
-for eps0 in m["eps0"]:
-    ops.wipe()
-    ops.model("basic", "-ndm", 3, "-ndf", 3)
-    for i, (x, fixed) in enumerate(zip(m["coords"], m["fixed"])):
-        ops.node(i + 1, *x)
-        if any(fixed):
-            ops.fix(i + 1, *fixed)
-    for i, ((a, b), E, A, e) in enumerate(zip(m["rods"], m["E"], m["A"], eps0)):
-        ops.uniaxialMaterial("Elastic", 2 * i + 1, E)
-        ops.uniaxialMaterial("InitStrainMaterial", 2 * i + 2, 2 * i + 1, e)
-        ops.element("Truss", i + 1, a + 1, b + 1, A, 2 * i + 2)
-    ops.timeSeries("Linear", 1)
-    ops.pattern("Plain", 1, 1)
-    for i, force in m["loads"]:
-        ops.load(i + 1, *force)
-    for cmd, args in (("system", ("FullGeneral",)), ("numberer", ("Plain",)),
-                      ("constraints", ("Plain",)), ("integrator", ("LoadControl", 1.0)),
-                      ("algorithm", ("Linear",)), ("analysis", ("Static",))):
-        getattr(ops, cmd)(*args)
-    assert ops.analyze(1) == 0
-    ops.reactions()
-    out.append({"N": [ops.eleResponse(i + 1, "axialForce")[0] for i in range(len(m["rods"]))],
-                "R": [ops.nodeReaction(i + 1) for i in range(len(m["coords"]))]})
-ops.wipe()
-print(json.dumps(out))
-"""
-
-
 def strained_tower():
     """The 3D tower (statically indeterminate) with a case of forces, temperatures and length
     errors."""
@@ -231,13 +196,7 @@ def test_the_corrected_state_equals_opensees_with_the_strokes_as_initial_strains
     e0 = model.free_elongations("mixed")
     e = np.zeros(model.n_rods)
     e[S] = res.strokes
-    case = model.load_case("mixed")
-    data = {"coords": model.coords.tolist(), "fixed": model.fixed.astype(int).tolist(),
-            "rods": model.rod_nodes.tolist(), "E": model.E.tolist(), "A": model.A.tolist(),
-            "eps0": [(-e0 / model.lengths).tolist(), (-(e0 + e) / model.lengths).tolist()],
-            "loads": [[int(i), case.forces[i].tolist()]
-                      for i in np.flatnonzero(np.any(case.forces != 0, axis=1))]}
-    before, after = run_opensees(OPENSEES_STATES, data)
+    before, after = truss_statics(model, model.load_case("mixed").forces, [e0, e0 + e])
     close(checks.axial_forces, before["N"], 1e-9)
     close(checks.reactions, before["R"], 1e-9)
     close(checks.axial_forces_after, after["N"], 1e-9)
